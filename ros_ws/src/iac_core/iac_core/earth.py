@@ -1,0 +1,107 @@
+"""WGS84 Earth: geodetic/geocentric/ECEF conversions, local NED frames, ECI<->ECEF.
+
+Frames
+------
+* ECEF: Earth-centred, Earth-fixed, rotating with the Earth at ``OMEGA_EARTH_RADPS`` about +z.
+* ECI: here the inertial frame that coincides with ECEF at t = 0 (rotation angle theta = omega t);
+  precession, nutation and polar motion are ignored (irrelevant over a capture maneuver).
+* NED: North-East-Down at a point, defined by the *geodetic* latitude/longitude (normal to the ellipsoid).
+
+All functions are vectorized: scalars or arrays of matching shape; positions have a trailing axis of 3.
+Formulas: Hofmann-Wellenhof et al., GNSS (2008), sec. 10.2; the inverse uses a fixed-count
+fixed-point iteration on latitude that converges to < 1e-12 rad in 5 steps for |h| < 1000 km.
+"""
+import numpy as np
+
+from .constants import OMEGA_EARTH_RADPS, WGS84_A_M, WGS84_E2
+
+_GEODETIC_ITERATIONS = 6
+
+
+def ecef_from_geodetic(lat_rad, lon_rad, alt_m):
+    """Geodetic latitude, longitude [rad] and height above the WGS84 ellipsoid [m] -> ECEF position [m]."""
+    lat = np.asarray(lat_rad, dtype=float)
+    lon = np.asarray(lon_rad, dtype=float)
+    h = np.asarray(alt_m, dtype=float)
+    s, c = np.sin(lat), np.cos(lat)
+    n = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * s * s)
+    return np.stack(((n + h) * c * np.cos(lon), (n + h) * c * np.sin(lon), (n * (1.0 - WGS84_E2) + h) * s), axis=-1)
+
+
+def geodetic_from_ecef(r_ecef_m):
+    """ECEF position [m] (..., 3) -> (geodetic latitude [rad], longitude [rad], height above ellipsoid [m])."""
+    r = np.asarray(r_ecef_m, dtype=float)
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    p = np.hypot(x, y)
+    lon = np.arctan2(y, x)
+    lat = np.arctan2(z, p * (1.0 - WGS84_E2))
+    for _ in range(_GEODETIC_ITERATIONS):
+        s = np.sin(lat)
+        n = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * s * s)
+        lat = np.arctan2(z + WGS84_E2 * n * s, p)
+    s, c = np.sin(lat), np.cos(lat)
+    h = p * c + z * s - WGS84_A_M * np.sqrt(1.0 - WGS84_E2 * s * s)
+    return lat, lon, h
+
+
+def geocentric_from_ecef(r_ecef_m):
+    """ECEF position [m] -> (geocentric latitude [rad], longitude [rad], geocentric radius [m])."""
+    r = np.asarray(r_ecef_m, dtype=float)
+    radius = np.linalg.norm(r, axis=-1)
+    lat_gc = np.arctan2(r[..., 2], np.hypot(r[..., 0], r[..., 1]))
+    lon = np.arctan2(r[..., 1], r[..., 0])
+    return lat_gc, lon, radius
+
+
+def dcm_ned_from_ecef(lat_rad, lon_rad):
+    """Rotation matrix C (..., 3, 3) with v_ned = C @ v_ecef at geodetic latitude/longitude [rad]."""
+    lat = np.asarray(lat_rad, dtype=float)
+    lon = np.asarray(lon_rad, dtype=float)
+    sl, cl = np.sin(lat), np.cos(lat)
+    so, co = np.sin(lon), np.cos(lon)
+    row_n = np.stack((-sl * co, -sl * so, cl), axis=-1)
+    row_e = np.stack((-so, co, np.zeros_like(lat + lon)), axis=-1)
+    row_d = np.stack((-cl * co, -cl * so, -sl), axis=-1)
+    return np.stack((row_n, row_e, row_d), axis=-2)
+
+
+def omega_earth_ecef_radps(rotating=True):
+    """Earth rotation vector in ECEF [rad/s] (zero when ``rotating`` is False)."""
+    return np.array([0.0, 0.0, OMEGA_EARTH_RADPS if rotating else 0.0])
+
+
+def dcm_ecef_from_eci(t_s, omega_radps=OMEGA_EARTH_RADPS):
+    """Rotation C with r_ecef = C @ r_eci at time t [s]; ECI coincides with ECEF at t = 0."""
+    th = omega_radps * float(t_s)
+    c, s = np.cos(th), np.sin(th)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def eci_from_ecef(t_s, r_ecef_m, v_ecef_mps=None, omega_radps=OMEGA_EARTH_RADPS):
+    """ECEF position (and velocity relative to the rotating Earth) -> ECI position (and inertial velocity)."""
+    c = dcm_ecef_from_eci(t_s, omega_radps).T
+    r = np.asarray(r_ecef_m, dtype=float)
+    r_eci = r @ c.T
+    if v_ecef_mps is None:
+        return r_eci
+    w = np.array([0.0, 0.0, omega_radps])
+    v_in = np.asarray(v_ecef_mps, dtype=float) + np.cross(w, r)
+    return r_eci, v_in @ c.T
+
+
+def ecef_from_eci(t_s, r_eci_m, v_eci_mps=None, omega_radps=OMEGA_EARTH_RADPS):
+    """ECI position (and inertial velocity) -> ECEF position (and velocity relative to the rotating Earth)."""
+    c = dcm_ecef_from_eci(t_s, omega_radps)
+    r = np.asarray(r_eci_m, dtype=float) @ c.T
+    if v_eci_mps is None:
+        return r
+    w = np.array([0.0, 0.0, omega_radps])
+    v = np.asarray(v_eci_mps, dtype=float) @ c.T - np.cross(w, r)
+    return r, v
+
+
+def flight_path_angles(v_ned_mps):
+    """NED velocity -> (flight-path angle gamma [rad], positive up; azimuth chi [rad] from north, east positive)."""
+    v = np.asarray(v_ned_mps, dtype=float)
+    vh = np.hypot(v[..., 0], v[..., 1])
+    return np.arctan2(-v[..., 2], vh), np.arctan2(v[..., 1], v[..., 0])
