@@ -1,0 +1,56 @@
+"""External (interface) forces applied to a vehicle over one macro step [t_k, t_k + dt].
+
+The distributed simulation exchanges forces once per macro step. A force model is a callable
+``f(tau, x) -> f_ecef_N`` of the time since the step start ``tau`` [s] and the vehicle state
+``x = [r_ecef_m, v_ecef_mps]``. ``dynamics.step`` integrates the stiff linear part of an
+``ImpedanceForce`` implicitly (see dynamics), which keeps a stiff cable end stable at 10-20 ms steps.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ConstantForce:
+    """A force that is constant over the step (zero by default)."""
+    f_ecef_N: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __call__(self, tau_s, x):
+        return np.asarray(self.f_ecef_N, dtype=float)
+
+    stiffness_Npm = None
+    damping_Nspm = None
+
+
+@dataclass(frozen=True)
+class ImpedanceForce:
+    """Interface force linearized about a reference path of the loaded end:
+
+        f(tau, x) = f0 + fdot * tau + K (r - r_ref(tau)) + C (v - v_ref(tau)),
+        r_ref(tau) = r0 + v0 tau + a0 tau^2 / 2,   v_ref(tau) = v0 + a0 tau
+
+    ``K = df/dr`` [N/m] and ``C = df/dv`` [N s/m] are 3x3 matrices in ECEF (usually negative definite:
+    the cable pulls the end back towards where it should be).
+    """
+    f0_ecef_N: np.ndarray
+    stiffness_Npm: np.ndarray
+    damping_Nspm: np.ndarray
+    r0_ecef_m: np.ndarray
+    v0_ecef_mps: np.ndarray
+    a0_ecef_mps2: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    fdot_ecef_Nps: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def reference(self, tau_s):
+        r = self.r0_ecef_m + self.v0_ecef_mps * tau_s + 0.5 * self.a0_ecef_mps2 * tau_s * tau_s
+        v = self.v0_ecef_mps + self.a0_ecef_mps2 * tau_s
+        return r, v
+
+    def affine_part(self, tau_s):
+        """f at the reference path: f0 + fdot tau - K r_ref - C v_ref (so f = affine + K r + C v)."""
+        r, v = self.reference(tau_s)
+        return self.f0_ecef_N + self.fdot_ecef_Nps * tau_s - self.stiffness_Npm @ r - self.damping_Nspm @ v
+
+    def __call__(self, tau_s, x):
+        r_ref, v_ref = self.reference(tau_s)
+        return (self.f0_ecef_N + self.fdot_ecef_Nps * tau_s + self.stiffness_Npm @ (x[:3] - r_ref)
+                + self.damping_Nspm @ (x[3:] - v_ref))
