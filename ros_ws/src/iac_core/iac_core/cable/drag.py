@@ -1,0 +1,111 @@
+"""Distributed aerodynamic drag of a cable (a slender circular cylinder), lumped at N points.
+
+Cross-flow principle (Hoerner, *Fluid-Dynamic Drag* 1965, ch. 3; MoorDyn: Hall & Goupee 2015,
+Ocean Eng. 104, eqs. 8-9; shared/reference/README.md sec. 3). With the air-relative velocity of a point
+``v_rel = v - wind`` and the unit tangent ``t`` of the cable there, split
+
+    v_t = (v_rel . t) t          (along the cable),      v_n = v_rel - v_t     (normal to it),
+
+and the drag on a cable piece of length l and diameter d is
+
+    F_n = -1/2 rho Cd_n d l      |v_n| v_n      (normal: projected area d l),
+    F_t = -1/2 rho Cd_t pi d l   |v_t| v_t      (tangential: skin friction on the wetted perimeter pi d).
+
+The minus sign: drag opposes the motion relative to the air. ``length_m`` is the cable length each point
+represents (e.g. half of each adjacent segment at a lumped-mass node, or a quadrature weight).
+
+A zero tangent (degenerate element) is treated as pure normal flow (``v_n = v_rel``).
+"""
+import numpy as np
+
+from ..errors import ConfigError, StateError
+
+
+def _env_fields(env, n):
+    """(density (N,), wind (N,3)) from an EnvSample-like object (fields ``density_kgpm3``, ``wind_ecef_mps``)."""
+    rho = np.asarray(env.density_kgpm3, dtype=float).reshape(-1)
+    wind = np.asarray(env.wind_ecef_mps, dtype=float).reshape(-1, 3)
+    if rho.shape[0] == 1 and n != 1:
+        rho = np.broadcast_to(rho, (n,))
+    if wind.shape[0] == 1 and n != 1:
+        wind = np.broadcast_to(wind, (n, 3))
+    if rho.shape != (n,) or wind.shape != (n, 3):
+        raise ConfigError(f'cable drag: env has {rho.shape[0]} densities / {wind.shape[0]} winds, '
+                          f'expected 1 or {n} (one per point)')
+    return rho, wind
+
+
+def _unit_tangents(tangents):
+    tn = np.linalg.norm(tangents, axis=1)
+    safe = np.where(tn > 0.0, tn, 1.0)
+    return tangents / safe[:, None] * (tn > 0.0)[:, None]
+
+
+def _check_inputs(v, t, diameter_m, cd_normal, cd_tangential, length_m):
+    v = np.atleast_2d(np.asarray(v, dtype=float))
+    t = np.atleast_2d(np.asarray(t, dtype=float))
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise ConfigError(f'cable drag: velocities must have shape (N, 3), got {v.shape}')
+    if t.shape != v.shape:
+        raise ConfigError(f'cable drag: tangents shape {t.shape} must equal velocities shape {v.shape}')
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(t))):
+        raise StateError('cable drag: point velocities or tangents are not finite')
+    for name, val in (('diameter_m', diameter_m), ('cd_normal', cd_normal), ('cd_tangential', cd_tangential)):
+        if not (np.isfinite(val) and val >= 0.0):
+            raise ConfigError(f'cable drag: {name} must be finite and >= 0, got {val!r}')
+    n = v.shape[0]
+    length = np.broadcast_to(np.asarray(length_m, dtype=float), (n,)) if np.ndim(length_m) == 0 \
+        else np.asarray(length_m, dtype=float).reshape(-1)
+    if length.shape != (n,) or not np.all(np.isfinite(length)) or np.any(length < 0.0):
+        raise ConfigError(f'cable drag: length_m must be a finite number >= 0 or N={n} of them, got {length_m!r}')
+    return v, t, length
+
+
+def cable_drag_ecef_N(v_ecef_mps, tangents_ecef, env, diameter_m, cd_normal, cd_tangential, length_m, *,
+                      check=True):
+    """Drag forces (N, 3) [N, ECEF] on N cable pieces.
+
+    v_ecef_mps: (N, 3) point velocities relative to the rotating Earth; tangents_ecef: (N, 3) cable tangents
+    or segment vectors (normalized here, any length); env: EnvSample (or any object with ``density_kgpm3``
+    (N,) and ``wind_ecef_mps`` (N, 3); length 1 is broadcast); diameter_m, cd_normal, cd_tangential: scalars;
+    length_m: scalar or (N,) cable length represented by each point [m]. ``check=False`` skips the input
+    validation (hot loops that validated once).
+    """
+    if check:
+        v, t, length = _check_inputs(v_ecef_mps, tangents_ecef, diameter_m, cd_normal, cd_tangential, length_m)
+        rho, wind = _env_fields(env, v.shape[0])
+    else:
+        v, t, length = v_ecef_mps, tangents_ecef, length_m
+        rho, wind = env.density_kgpm3, env.wind_ecef_mps
+    u = _unit_tangents(t)
+    v_rel = v - wind
+    vt_s = np.einsum('ij,ij->i', v_rel, u)
+    v_t = vt_s[:, None] * u
+    v_n = v_rel - v_t
+    q = 0.5 * rho * diameter_m * length
+    f_n = -(q * cd_normal * np.linalg.norm(v_n, axis=1))[:, None] * v_n
+    f_t = -(q * cd_tangential * np.pi * np.abs(vt_s))[:, None] * v_t
+    return f_n + f_t
+
+
+def cable_drag_jacobian_Nspm(v_ecef_mps, tangents_ecef, env, diameter_m, cd_normal, cd_tangential, length_m, *,
+                             check=True):
+    """dF_i/dv_i (N, 3, 3) of :func:`cable_drag_ecef_N` at fixed tangents (the drag's damping matrices).
+
+    With P = I - t t^T: dF_n/dv = -k_n (|v_n| P + v_n v_n^T / |v_n|), dF_t/dv = -2 k_t |v . t| t t^T,
+    k_n = 1/2 rho Cd_n d l, k_t = 1/2 rho Cd_t pi d l (v relative to the air).
+    """
+    v, t, length = _check_inputs(v_ecef_mps, tangents_ecef, diameter_m, cd_normal, cd_tangential, length_m)
+    rho, wind = _env_fields(env, v.shape[0])
+    u = _unit_tangents(t)
+    v_rel = v - wind
+    vt_s = np.einsum('ij,ij->i', v_rel, u)
+    v_n = v_rel - vt_s[:, None] * u
+    vn = np.linalg.norm(v_n, axis=1)
+    q = 0.5 * rho * diameter_m * length
+    uu = u[:, :, None] * u[:, None, :]
+    p = np.eye(3)[None] - uu
+    nn = v_n[:, :, None] * v_n[:, None, :] / np.where(vn > 0.0, vn, 1.0)[:, None, None]
+    jac_n = -(q * cd_normal)[:, None, None] * (vn[:, None, None] * p + nn)
+    jac_t = -(2.0 * q * cd_tangential * np.pi * np.abs(vt_s))[:, None, None] * uu
+    return jac_n + jac_t
