@@ -244,3 +244,43 @@ class CableModel(ABC):
 
     @abstractmethod
     def outputs(self, ends: CableEnds) -> CableOutputs: ...
+
+
+def body_vector_path_ecef(aircraft: AircraftEnd, taus_s, u_body):
+    """ECEF components (n, 3) of a body-fixed vector ``u_body`` at the times ``taus_s`` (n,) after the
+    step start, with the attitude extrapolated as in ``CableEnds.extrapolate`` (C(tau) = R(-w tau) C0,
+    so C(tau)^T u = C0^T R(w tau) u; Rodrigues' formula, vectorized over tau)."""
+    taus = np.asarray(taus_s, dtype=float).reshape(-1)
+    u = np.asarray(u_body, dtype=float).reshape(3)
+    w = aircraft.omega_body_radps
+    wn = float(np.linalg.norm(w))
+    if wn == 0.0:
+        rot = np.broadcast_to(u, (taus.size, 3))
+    else:
+        k = w / wn
+        th = wn * taus
+        rot = (np.cos(th)[:, None] * u + np.sin(th)[:, None] * np.cross(k, u)
+               + (1.0 - np.cos(th))[:, None] * (k @ u) * k)
+    return rot @ aircraft.dcm_body_from_ecef
+
+
+def end_paths(params: CableParams, ends: CableEnds, taus_s):
+    """Extrapolated end kinematics at the times ``taus_s`` (n,) after the step start, vectorized:
+    (r_att (n,3), v_att (n,3), r_cd (n,3), v_cd (n,3)). Identical to ``cable_frame(params,
+    ends.extrapolate(tau).aircraft)[:2]`` and ``ends.extrapolate(tau).device`` for each tau."""
+    taus = np.asarray(taus_s, dtype=float).reshape(-1)[:, None]
+    ac, cd = ends.aircraft, ends.device
+    r_ac = ac.r_ecef_m + ac.v_ecef_mps * taus + 0.5 * ac.a_ecef_mps2 * taus**2
+    v_ac = ac.v_ecef_mps + ac.a_ecef_mps2 * taus
+    off = np.asarray(params.attachment_offset_body_m, dtype=float)
+    if np.any(off != 0.0):
+        r_ac = r_ac + body_vector_path_ecef(ac, taus[:, 0], off)
+        v_ac = v_ac + body_vector_path_ecef(ac, taus[:, 0], np.cross(ac.omega_body_radps, off))
+    r_cd = cd.r_ecef_m + cd.v_ecef_mps * taus + 0.5 * cd.a_ecef_mps2 * taus**2
+    v_cd = cd.v_ecef_mps + cd.a_ecef_mps2 * taus
+    return r_ac, v_ac, r_cd, v_cd
+
+
+def cable_axis_body(params: CableParams):
+    """Unit x_c of the cable frame in AC body axes: body -x rotated by phi about body y."""
+    return np.array([-np.cos(params.phi_rad), 0.0, np.sin(params.phi_rad)])

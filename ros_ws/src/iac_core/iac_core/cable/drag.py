@@ -77,15 +77,24 @@ def cable_drag_ecef_N(v_ecef_mps, tangents_ecef, env, diameter_m, cd_normal, cd_
     else:
         v, t, length = v_ecef_mps, tangents_ecef, length_m
         rho, wind = env.density_kgpm3, env.wind_ecef_mps
-    u = _unit_tangents(t)
-    v_rel = v - wind
+    q = (0.5 * diameter_m) * rho * length
+    return drag_forces_core(v - wind, t, q * cd_normal, None if cd_tangential == 0.0 else q * (cd_tangential * np.pi))
+
+
+def drag_forces_core(v_rel, tangents, k_normal, k_tangential):
+    """The drag formula without checks (hot loops): F = -k_n |v_n| v_n - k_t |v_t| v_t (N, 3) with
+    k_n = 1/2 rho Cd_n d l, k_t = 1/2 rho Cd_t pi d l (scalars or (N,)), v_rel = v - wind (N, 3) and any
+    non-unit tangents (N, 3) (a zero tangent gives v_n = v_rel); ``k_tangential=None`` means zero."""
+    tn = np.sqrt(np.einsum('ij,ij->i', tangents, tangents))
+    u = tangents / np.maximum(tn, 1e-300)[:, None]
     vt_s = np.einsum('ij,ij->i', v_rel, u)
     v_t = vt_s[:, None] * u
     v_n = v_rel - v_t
-    q = 0.5 * rho * diameter_m * length
-    f_n = -(q * cd_normal * np.linalg.norm(v_n, axis=1))[:, None] * v_n
-    f_t = -(q * cd_tangential * np.pi * np.abs(vt_s))[:, None] * v_t
-    return f_n + f_t
+    vn = np.sqrt(np.einsum('ij,ij->i', v_n, v_n))
+    f = -(k_normal * vn)[:, None] * v_n
+    if k_tangential is not None:
+        f -= (k_tangential * np.abs(vt_s))[:, None] * v_t
+    return f
 
 
 def cable_drag_jacobian_Nspm(v_ecef_mps, tangents_ecef, env, diameter_m, cd_normal, cd_tangential, length_m, *,

@@ -1,0 +1,432 @@
+"""Lumped-mass rope (MoorDyn-style; Hall & Goupee 2015, Ocean Eng. 104; shared/reference/README.md sec. 3).
+
+N segments of unstretched length l0 = L/N join N+1 nodes. Node 0 is the AC attachment point
+(``cable_frame``), node N the CD position; both are kinematic (driven by the ends). The N-1 interior nodes
+are dynamic, state ``[r_ecef_m (N-1,3), v_ecef_mps (N-1,3)]`` relative to the rotating Earth:
+
+    m_i dv_i/dt = T_i e_i - T_{i-1} e_{i-1} + m_i g(r_i) + D_i - 2 m_i w x v_i,
+    m_i = mu l0  (half of each adjacent segment),   e_j = (r_{j+1} - r_j) / l_j,
+    T_j = max(0, EA (l_j - l0)/l0 + BA (dl_j/dt)/l0)  if l_j > l0,  else 0       (tension only),
+    D_i = cross-flow drag of the piece of length l0 at node i (``drag.cable_drag_ecef_N``), tangent r_{i+1} - r_{i-1}.
+
+``g`` is the environment's gravity at the node (gravitation + centrifugal); Coriolis is added here.
+Internal damping BA = zeta l0 sqrt(k m) with k = EA/l0, m = mu l0: the highest axial mode of the chain,
+omega_max = 2 sqrt(k/m), gets the damping ratio ``params.damping_ratio`` (zeta); the damping is stiffness
+proportional, so a lower mode omega_n gets zeta omega_n / omega_max.
+
+End loads: the two end nodes are massless and kinematic. The force on the CD is the last segment's
+tension on it, -T_{N-1} e_{N-1}, plus the weight and the drag of the half segment at the CD end
+(mu l0/2 g and the drag of l0/2 at the CD's velocity): every distributed load is carried to a body, so the
+forces on AC + CD + cable balance. The inertia of the two end half-segments (mu l0/2 each) is not
+carried: an O(1/N) model error. The force on the AC is likewise T_0 e_0 + its half segment's weight and drag.
+
+Sub-stepping: semi-implicit (symplectic) Euler, v += h a(r, v); r += h v, with explicit damping. It is
+stable for omega h < 2 (sqrt(1 + zeta^2) - zeta) (linear analysis), needs one force evaluation per sub-step
+(RK4 needs four for a 1.4x larger step) and, being symplectic, keeps the energy of the undamped chain
+bounded (no numerical drift), which the conservation test checks. h = safety * that limit at omega_max.
+
+Impedance at the CD (``step``): K = dF_cd/dr_cd and C = dF_cd/dv_cd at the step start at the frozen cable
+state: the tangent stiffness of the last segment, K = -(dT/dl e e^T + T/l (I - e e^T)) (+ the dl/dt term
+of the damper), C = -(BA/l0) e e^T + the drag Jacobian of the end half segment. See docs/cable.md for why the
+instantaneous impedance is the one returned.
+"""
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..constants import OMEGA_EARTH_RADPS
+from ..errors import ConfigError, StateError
+from .base import (CableEnds, CableModel, CableOutputs, CableStepResult, EndForces, cable_axis_body, cable_frame,
+                   end_paths)
+from .drag import cable_drag_ecef_N, cable_drag_jacobian_Nspm, drag_forces_core
+
+
+_I0 = np.array([0, -2])     # first nodes of the two end segments
+_I1 = np.array([1, -1])     # second nodes
+_IE = np.array([0, -1])     # the two end nodes
+
+
+def _finite(a):
+    return math.isfinite(float(np.sum(a)))
+
+
+def _check_ends(ends):
+    if not isinstance(ends, CableEnds):
+        raise ConfigError(f'cable ends must be a CableEnds, got {type(ends).__name__}')
+
+
+def _check_dt(dt):
+    if not (isinstance(dt, (int, float, np.floating, np.integer)) and np.isfinite(dt) and dt > 0):
+        raise ConfigError(f'cable step dt must be a finite number > 0 s, got {dt!r}')
+
+
+def omega_from_env(env, sample, omega_option=None):
+    """Earth rotation vector [rad/s, ECEF] for the Coriolis term of cable nodes.
+
+    Order: ``env.omega_ecef_radps`` (an Environment), the explicit option, else inferred from the
+    sample: a centrifugal part (gravity != gravitation) means a rotating Earth (w = (0, 0, OMEGA_EARTH))."""
+    w = getattr(env, 'omega_ecef_radps', None)
+    if w is not None:
+        return np.asarray(w, dtype=float).reshape(3)
+    if omega_option is not None:
+        return np.asarray(omega_option, dtype=float).reshape(3)
+    cf = np.asarray(sample.gravity_ecef_mps2) - np.asarray(sample.gravitation_ecef_mps2)
+    return np.array([0.0, 0.0, OMEGA_EARTH_RADPS if np.any(np.abs(cf) > 0.0) else 0.0])
+
+
+def env_arrays(env, points_ecef_m, omega_option=None):
+    """(gravity (n,3), density (n,), wind (n,3), omega (3,)) for n points from an EnvSample (length n or 1)
+    or an object with ``sample(r)``; raises StateError on non-finite values."""
+    n = points_ecef_m.shape[0]
+    if env is None:
+        raise ConfigError('cable env must be an EnvSample or an object with sample(r_ecef_m), got None')
+    sample = env.sample(points_ecef_m) if hasattr(env, 'sample') else env
+    try:
+        g = np.asarray(sample.gravity_ecef_mps2, dtype=float).reshape(-1, 3)
+        rho = np.asarray(sample.density_kgpm3, dtype=float).reshape(-1)
+        wind = np.asarray(sample.wind_ecef_mps, dtype=float).reshape(-1, 3)
+    except AttributeError as exc:
+        raise ConfigError(f'cable env must be an EnvSample or have sample(r): {exc}') from None
+    out = []
+    for name, a, shape in (('gravity_ecef_mps2', g, (n, 3)), ('density_kgpm3', rho, (n,)),
+                           ('wind_ecef_mps', wind, (n, 3))):
+        if a.shape[0] == 1 and n != 1:
+            a = np.broadcast_to(a, shape)
+        if a.shape != shape:
+            raise ConfigError(f'cable env.{name} has {a.shape[0]} points, expected 1 or {n} '
+                              '(one per interpolation point)')
+        if not _finite(a):
+            raise StateError(f'cable env.{name} is not finite')
+        out.append(np.ascontiguousarray(a))
+    out.append(omega_from_env(env, sample, omega_option))
+    return tuple(out)
+
+
+class LumpedMassCable(CableModel):
+    """MoorDyn-style lumped-mass rope with ``n_segments`` segments (see the module docstring).
+
+    Options: ``substep_safety`` (fraction of the symplectic-Euler stability limit, (0, 1]),
+    ``omega_ecef_radps`` (Earth rate for Coriolis if the env cannot tell), ``max_substeps`` per macro step.
+    """
+
+    name = 'lumped_mass'
+
+    def __init__(self, params, n_segments=20, substep_safety=0.9, omega_ecef_radps=None, max_substeps=200000,
+                 drag_update='macro'):
+        super().__init__(params)
+        if drag_update not in ('macro', 'substep'):
+            raise ConfigError(f"cable.drag_update must be 'macro' or 'substep', got {drag_update!r}")
+        self.drag_update = drag_update
+        if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)) or n_segments < 1:
+            raise ConfigError(f'cable.n_segments must be an integer >= 1, got {n_segments!r}')
+        if not (np.isfinite(substep_safety) and 0.0 < substep_safety <= 1.0):
+            raise ConfigError(f'cable.substep_safety must be in (0, 1], got {substep_safety!r}')
+        if not (isinstance(max_substeps, (int, np.integer)) and max_substeps >= 1):
+            raise ConfigError(f'cable.max_substeps must be an integer >= 1, got {max_substeps!r}')
+        p = params
+        self.n_segments = n = int(n_segments)
+        self.l0_m = p.length_m / n
+        self.mu_kgpm = p.mass_per_length_kgpm
+        self.m_node_kg = self.mu_kgpm * self.l0_m
+        self.k_seg_Npm = p.ea_N / self.l0_m
+        zeta = p.damping_ratio
+        self.omega_max_radps = 2.0 * math.sqrt(self.k_seg_Npm / self.m_node_kg)
+        self.ba_N = zeta * self.l0_m * math.sqrt(self.k_seg_Npm * self.m_node_kg)   # BA [N s]
+        self.c_seg_Nspm = self.ba_N / self.l0_m
+        self.dt_max_s = substep_safety * 2.0 * (math.sqrt(1.0 + zeta**2) - zeta) / self.omega_max_radps
+        self.max_substeps = int(max_substeps)
+        self._omega_option = omega_ecef_radps
+        m = np.full(n + 1, self.m_node_kg)
+        m[0] = m[-1] = 0.5 * self.m_node_kg
+        self.node_mass_kg = m
+        self.drag_length_m = m / self.mu_kgpm
+        self._diam = p.diameter_m
+        self._has_drag_coeffs = (p.cd_normal > 0.0 or p.cd_tangential > 0.0)
+        x_c_b = cable_axis_body(p)
+        self._c_cb = np.stack((x_c_b, (0.0, 1.0, 0.0), np.cross(x_c_b, (0.0, 1.0, 0.0))))
+        self._r = None      # interior node positions (N-1, 3)
+        self._v = None
+        self._last_ends = None
+
+    # ------------------------------------------------------------------ state
+    @property
+    def state_size(self):
+        return 6 * (self.n_segments - 1)
+
+    def get_state(self):
+        self._require_state()
+        return np.concatenate((self._r.ravel(), self._v.ravel()))
+
+    def set_state(self, y):
+        y = np.asarray(y, dtype=float).reshape(-1)
+        if y.shape != (self.state_size,):
+            raise StateError(f'lumped_mass state must have {self.state_size} values, got {y.shape[0]}')
+        if not np.all(np.isfinite(y)):
+            raise StateError('lumped_mass state is not finite')
+        k = self.n_segments - 1
+        self._r = y[:3 * k].reshape(k, 3).copy()
+        self._v = y[3 * k:].reshape(k, 3).copy()
+
+    def _require_state(self):
+        if self._r is None:
+            raise StateError('lumped_mass cable is not initialized: call initialize(ends, env, mode) first')
+
+    def initialize(self, ends, env=None, mode='straight', equilibrium=None, device_drag_N=None,
+                   device_weight_N=None):
+        """'straight': nodes on the undeformed line r_att + s x_c moving rigidly with the AC.
+        'equilibrium': nodes on the towed static shape (``statics.towed_equilibrium``) in the vertical plane
+        of the attachment's air velocity, moving with the attachment; give ``equilibrium`` (a
+        TowedEquilibrium) or ``device_drag_N`` and ``device_weight_N`` (env needed for air and gravity)."""
+        _check_ends(ends)
+        r_att, v_att, c_ce = cable_frame(self.params, ends.aircraft)
+        n = self.n_segments
+        s = self.l0_m * np.arange(1, n)
+        if mode == 'straight':
+            r = r_att + s[:, None] * c_ce[0]
+            w_ecef = ends.aircraft.dcm_body_from_ecef.T @ ends.aircraft.omega_body_radps
+            v = v_att + np.cross(w_ecef, r - r_att)
+        elif mode == 'equilibrium':
+            from .statics import equilibrium_points_ecef
+            r, v = equilibrium_points_ecef(self.params, r_att, v_att, env, s, equilibrium=equilibrium,
+                                           device_drag_N=device_drag_N, device_weight_N=device_weight_N)
+        else:
+            raise ConfigError(f"cable initialize mode must be 'straight' or 'equilibrium', got {mode!r}")
+        self._r = np.array(r, dtype=float).reshape(n - 1, 3)
+        self._v = np.array(v, dtype=float).reshape(n - 1, 3)
+        self._last_ends = ends
+
+    # ------------------------------------------------------------------ physics
+    def _all_nodes(self, r_int, v_int, r0, v0, rn, vn):
+        return np.vstack((r0, r_int, rn)), np.vstack((v0, v_int, vn))
+
+    def _loads(self, r, v, g, rho, wind, drag):
+        """Segment tensions and nodal loads for all N+1 nodes: (F (N+1,3) incl. weight and drag, T (N,),
+        e (N,3), l (N,), ldot (N,))."""
+        d = r[1:] - r[:-1]
+        l = np.sqrt(np.einsum('ij,ij->i', d, d))
+        e = d / np.where(l > 0.0, l, 1.0)[:, None]
+        ldot = np.einsum('ij,ij->i', e, v[1:] - v[:-1])
+        taut = l > self.l0_m
+        t = np.where(taut, np.maximum(self.k_seg_Npm * (l - self.l0_m) + self.c_seg_Nspm * ldot, 0.0), 0.0)
+        fs = t[:, None] * e
+        f = self.node_mass_kg[:, None] * g
+        f[:-1] += fs
+        f[1:] -= fs
+        if drag is not None:
+            q = np.empty_like(r)
+            q[0] = d[0]
+            q[-1] = d[-1]
+            q[1:-1] = r[2:] - r[:-2]
+            f += cable_drag_ecef_N(v, q, drag, self._diam, self.params.cd_normal, self.params.cd_tangential,
+                                   self.drag_length_m, check=False)
+        return f, t, e, l, ldot
+
+    def _drag_env(self, rho, wind):
+        if not self._has_drag_coeffs or not np.any(rho > 0.0):
+            return None
+        return SimpleNamespace(density_kgpm3=rho, wind_ecef_mps=wind)
+
+    def _interior_accel(self, f, v_int, omega):
+        a = f[1:-1] / self.node_mass_kg[1:-1, None]
+        if omega[2] != 0.0 or omega[0] != 0.0 or omega[1] != 0.0:
+            a -= 2.0 * np.cross(omega, v_int)
+        return a
+
+    def _end_kinematics(self, ends):
+        r_att, v_att, _ = cable_frame(self.params, ends.aircraft)
+        return r_att, v_att, ends.device.r_ecef_m, ends.device.v_ecef_mps
+
+    def end_forces(self, ends, env):
+        """EndForces at the current state for the given ends (no time advance)."""
+        _check_ends(ends)
+        self._require_state()
+        r0, v0, rn, vn = self._end_kinematics(ends)
+        r, v = self._all_nodes(self._r, self._v, r0, v0, rn, vn)
+        g, rho, wind, _ = env_arrays(env, r, self._omega_option)
+        f, *_ = self._loads(r, v, g, rho, wind, self._drag_env(rho, wind))
+        return EndForces(f[0].copy(), np.zeros(3), f[-1].copy())
+
+    def derivative(self, t, y, ends, env):
+        _check_ends(ends)
+        k = self.n_segments - 1
+        y = np.asarray(y, dtype=float).reshape(-1)
+        if y.shape != (self.state_size,):
+            raise StateError(f'lumped_mass state must have {self.state_size} values, got {y.shape[0]}')
+        r_int, v_int = y[:3 * k].reshape(k, 3), y[3 * k:].reshape(k, 3)
+        r0, v0, rn, vn = self._end_kinematics(ends)
+        r, v = self._all_nodes(r_int, v_int, r0, v0, rn, vn)
+        g, rho, wind, omega = env_arrays(env, r, self._omega_option)
+        f, *_ = self._loads(r, v, g, rho, wind, self._drag_env(rho, wind))
+        a = self._interior_accel(f, v_int, omega)
+        return np.concatenate((v_int.ravel(), a.ravel())), EndForces(f[0].copy(), np.zeros(3), f[-1].copy())
+
+    def substeps_for(self, dt):
+        """Number of internal sub-steps for a macro step dt."""
+        if self.n_segments == 1:
+            return 1
+        return max(1, int(math.ceil(dt / self.dt_max_s - 1e-9)))
+
+    def _end_loads(self, x, g, rho, wind, drag):
+        """(f_ac, f_cd, T (2,) of the end segments, d, l, dl/dt vector of the CD segment) from the two end
+        segments of the nodes x = [r, v] (N+1, 6) only (cheap; the same loads as ``_loads`` at nodes 0, N)."""
+        dx = x[_I1] - x[_I0]
+        d = dx[:, :3]
+        ln = np.sqrt(np.einsum('ij,ij->i', d, d))
+        lsafe = np.maximum(ln, 1e-12)
+        ten = self.k_seg_Npm * (ln - self.l0_m) + self.c_seg_Nspm * np.einsum('ij,ij->i', d, dx[:, 3:]) / lsafe
+        ten = np.maximum(ten, 0.0) * (ln > self.l0_m)
+        fs = (ten / lsafe)[:, None] * d
+        fw = self.node_mass_kg[0] * g[_IE]
+        f_ac = fs[0] + fw[0]
+        f_cd = fw[1] - fs[1]
+        if drag is not None:
+            q = (0.5 * self._diam * self.drag_length_m[0]) * rho[_IE]
+            fd = drag_forces_core(x[_IE, 3:] - wind[_IE], d, q * self.params.cd_normal,
+                                  None if self.params.cd_tangential == 0.0
+                                  else q * (self.params.cd_tangential * np.pi))
+            f_ac += fd[0]
+            f_cd += fd[1]
+        return f_ac, f_cd, ten, d[1], float(ln[1]), dx[1, 3:]
+
+    def _impedance_end(self, ten_cd, d, l, dv, v_cd, rho_cd, wind_cd, drag):
+        """(K, C) = dF_cd/dr_cd, dF_cd/dv_cd of the CD-end force at the current cable state:
+        F_cd = -T e + drag(v_cd) + weight, T = k (l - l0) + c dl/dt (taut), e = d/l, dl/dt = e . dv."""
+        e = d / max(l, 1e-12)
+        ee = np.outer(e, e)
+        if ten_cd > 0.0:
+            ldot = e @ dv
+            dt_dr = self.k_seg_Npm * e + self.c_seg_Nspm * (dv - ldot * e) / l
+            k = -(np.outer(e, dt_dr) + (ten_cd / l) * (np.eye(3) - ee))
+            c = -self.c_seg_Nspm * ee
+        else:
+            k = np.zeros((3, 3))
+            c = np.zeros((3, 3))
+        if drag is not None:
+            q = 0.5 * self._diam * self.drag_length_m[-1] * rho_cd
+            c = c + _drag_jacobian_one(v_cd - wind_cd, e, q * self.params.cd_normal,
+                                       q * self.params.cd_tangential * np.pi)
+        return k, c
+
+    def step(self, t, dt, ends, env):
+        _check_ends(ends)
+        _check_dt(dt)
+        self._require_state()
+        n_sub = self.substeps_for(dt)
+        if n_sub > self.max_substeps:
+            raise ConfigError(f'lumped_mass needs {n_sub} sub-steps for dt = {dt} s, more than max_substeps = '
+                              f'{self.max_substeps}')
+        h = dt / n_sub
+        ra, va, rc, vc = end_paths(self.params, ends, h * np.arange(n_sub + 1))
+        x = np.empty((self.n_segments + 1, 6))             # nodes [r, v]
+        x[0, :3], x[0, 3:], x[-1, :3], x[-1, 3:] = ra[0], va[0], rc[0], vc[0]
+        x[1:-1, :3], x[1:-1, 3:] = self._r, self._v
+        r, v = x[:, :3], x[:, 3:]
+        g, rho, wind, omega = env_arrays(env, r, self._omega_option)
+        drag = self._drag_env(rho, wind)
+        f_ac0, f_cd0, ten0, d_cd, l_cd, dv_cd = self._end_loads(x, g, rho, wind, drag)
+        kmat, cmat = self._impedance_end(ten0[1], d_cd, l_cd, dv_cd, v[-1], rho[-1], wind[-1], drag)
+        if self.n_segments > 1:
+            pa, pc = np.hstack((ra, va)), np.hstack((rc, vc))
+            w_int = self.m_node_kg * g[1:-1]
+            hold = None
+            if drag is not None:
+                q = 0.5 * self._diam * rho[1:-1] * self.l0_m
+                kn = q * self.params.cd_normal
+                kt = None if self.params.cd_tangential == 0.0 else q * (self.params.cd_tangential * np.pi)
+                wind_int = wind[1:-1]
+                if self.drag_update == 'macro':
+                    hold = w_int + drag_forces_core(x[1:-1, 3:] - wind_int, x[2:, :3] - x[:-2, :3], kn, kt)
+            wx = np.array([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]], [-omega[1], omega[0], 0.0]])
+            cor_t = (-2.0 * self.m_node_kg) * wx.T        # f_cor = -2 m w x v = v @ cor_t
+            rot = bool(np.any(omega != 0.0))
+            k_seg, c_seg, l0 = self.k_seg_Npm, self.c_seg_Nspm, self.l0_m
+            hm = h / self.m_node_kg
+            xi = x[1:-1]
+            per_sub = drag is not None and hold is None
+            ext = w_int if hold is None else hold
+            for i in range(n_sub):
+                dx = x[1:] - x[:-1]
+                d = dx[:, :3]
+                ln = np.maximum(np.sqrt(np.einsum('ij,ij->i', d, d)), 1e-12)
+                ten = k_seg * (ln - l0) + c_seg * np.einsum('ij,ij->i', d, dx[:, 3:]) / ln
+                np.maximum(ten, 0.0, out=ten)
+                ten *= ln > l0
+                fs = (ten / ln)[:, None] * d
+                fi = fs[1:] - fs[:-1] + ext
+                if per_sub:
+                    fi += drag_forces_core(xi[:, 3:] - wind_int, x[2:, :3] - x[:-2, :3], kn, kt)
+                if rot:
+                    fi += xi[:, 3:] @ cor_t
+                xi[:, 3:] += hm * fi
+                xi[:, :3] += h * xi[:, 3:]
+                x[0] = pa[i + 1]
+                x[-1] = pc[i + 1]
+        else:
+            x[0, :3], x[0, 3:], x[-1, :3], x[-1, 3:] = ra[-1], va[-1], rc[-1], vc[-1]
+        f_ac1, f_cd1, ten_end, _, _, _ = self._end_loads(x, g, rho, wind, drag)
+        if not (_finite(x) and _finite(f_cd1)):
+            raise StateError('lumped_mass cable state became non-finite (non-finite inputs or a step too large '
+                             'for the cable stiffness)')
+        self._r, self._v = x[1:-1, :3].copy(), x[1:-1, 3:].copy()
+        self._last_ends = (ends, dt)
+        out = self._outputs_arrays(r, v, ends, dt, ten_end)
+        return CableStepResult(f_ac0, np.zeros(3), f_cd0, (f_ac1 - f_ac0) / dt, (f_cd1 - f_cd0) / dt,
+                               kmat, cmat, out, substeps=n_sub)
+
+    def _resolve_ends(self, ends):
+        if ends is None:
+            ends = self._last_ends
+            if isinstance(ends, tuple):
+                ends = ends[0].extrapolate(ends[1])
+                self._last_ends = ends
+        _check_ends(ends)
+        return ends
+
+    def interpolation_points_ecef(self, ends=None):
+        """Nodes 0..N (N+1, 3): the attachment, the interior nodes, the CD (from ``ends`` or the last
+        ends seen, extrapolated to the end of the last step)."""
+        self._require_state()
+        ends = self._resolve_ends(ends)
+        r0, _, rn, _ = self._end_kinematics(ends)
+        return np.vstack((r0, self._r, rn))
+
+    def outputs(self, ends):
+        self._require_state()
+        ends = self._resolve_ends(ends)
+        r0, v0, rn, vn = self._end_kinematics(ends)
+        r, v = self._all_nodes(self._r, self._v, r0, v0, rn, vn)
+        d = np.diff(r, axis=0)
+        l = np.sqrt(np.einsum('ij,ij->i', d, d))
+        ten = self.k_seg_Npm * (l - self.l0_m) + self.c_seg_Nspm * np.einsum('ij,ij->i', d, np.diff(v, axis=0)) \
+            / np.maximum(l, 1e-12)
+        ten = np.maximum(ten, 0.0) * (l > self.l0_m)
+        return self._outputs_arrays(r, v, ends, 0.0, ten[[0, -1]])
+
+    def _outputs_arrays(self, r, v, ends, tau, ten_ends):
+        """CableOutputs from all nodes r, v (N+1, 3) with the cable frame of ``ends`` extrapolated by tau."""
+        d = r[1:] - r[:-1]
+        l = np.sqrt(np.einsum('ij,ij->i', d, d))
+        strain = 0.5 * self.k_seg_Npm * float(np.sum(np.maximum(l - self.l0_m, 0.0) ** 2))
+        vi = v[1:-1]
+        kin = 0.5 * self.m_node_kg * float(np.einsum('ij,ij->', vi, vi))
+        ac = ends.aircraft
+        if tau == 0.0 or not np.any(ac.omega_body_radps):
+            c_be = ac.dcm_body_from_ecef
+        else:
+            c_be = ends.extrapolate(tau).aircraft.dcm_body_from_ecef
+        c_ce = self._c_cb @ c_be
+        rel = (r - r[0]) @ c_ce.T
+        rel[:, 0] -= self.l0_m * np.arange(self.n_segments + 1)
+        return CableOutputs(r.copy(), float(ten_ends[0]), float(ten_ends[-1]), strain, kin, rel[1:-1].ravel(),
+                            float(rel[-1, 1]), float(rel[-1, 2]), float(rel[-1, 0]), 0.0)
+
+
+def _drag_jacobian_one(v_rel, e, k_n, k_t):
+    """dF/dv (3, 3) of the drag of one piece (see drag.cable_drag_jacobian_Nspm), unit tangent e."""
+    vt = float(e @ v_rel)
+    vn_vec = v_rel - vt * e
+    vn = float(np.sqrt(vn_vec @ vn_vec))
+    ee = np.outer(e, e)
+    jac = -k_n * (vn * (np.eye(3) - ee) + (np.outer(vn_vec, vn_vec) / vn if vn > 0.0 else 0.0))
+    return jac - 2.0 * k_t * abs(vt) * ee

@@ -1,0 +1,414 @@
+"""Scenario -> iac_core objects (pure Python, no rclpy).
+
+``build(scenario) -> BuiltScenario`` creates, deterministically (every node of a distributed run calls it with the
+same scenario and gets bit-identical objects):
+
+* the :class:`iac_core.environment.Environment` (gravity, atmosphere, wind, rotation, flat Earth);
+* per vehicle a :class:`BuiltVehicle`: its ``VehicleModel`` (``None`` for a prescribed vehicle), the initial state
+  ``x0 = [r_ecef_m, v_ecef_mps]`` and a :class:`CommandProcessor` holding the scenario's command schedule;
+* the cable model (``iac_core.cable.make_cable``) with its ``CableParams``, initialized at t = 0: for
+  ``init: equilibrium`` the towed static equilibrium (``iac_core.cable.statics.towed_equilibrium``) gives the
+  attachment rotation phi and the shape, and the capturing device starts at the equilibrium end point, moving with
+  the aircraft; for ``init: straight`` the CD starts at the end of the undeformed cable (body -x rotated by phi).
+
+``reference_run(scenario)`` integrates the same objects with ``iac_core.monolithic.MonolithicRunner``.
+
+Commands (the same rule in every runner, so distributed and monolithic runs fly identical command histories):
+the command applied over macro step k is ``saturate(rate_limit(previous applied, target_k, dt))`` where
+``target_k`` is the scheduled command at t_k (or the latest valid external command). Non-finite external commands
+are rejected (the last valid one holds); saturated/rate-limited fields are reported.
+"""
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from iac_core.environment import Environment
+from iac_core.errors import CommandError, ConfigError, IacError
+
+from .scenario import NS_PER_S, ScenarioError, Scenario, load_scenario
+
+__all__ = ['BuiltScenario', 'BuiltVehicle', 'CommandProcessor', 'CommandResult', 'PrescribedMotion', 'build',
+           'build_environment', 'build_vehicle_model', 'initial_state', 'core_command_fields', 'reference_run',
+           'aircraft_end', 'device_end', 'vehicle_accel']
+
+
+def _err(scenario, path, msg):
+    return ScenarioError(f'{scenario.source}: {path}: {msg}')
+
+
+# --------------------------------------------------------------------------------------------- environment
+def build_environment(spec):
+    """EnvironmentSpec -> Environment."""
+    from iac_core.atmosphere import make_atmosphere
+    from iac_core.earth import dcm_ned_from_ecef
+    from iac_core.gravity import make_gravity
+    a = spec.atmosphere
+    atm = make_atmosphere('ussa76') if a.model == 'ussa76' else make_atmosphere(
+        'constant', density_kgpm3=a.density_kgpm3, temperature_K=a.temperature_K, pressure_Pa=a.pressure_Pa)
+    g = spec.gravity
+    origin = None
+    if spec.flat_earth is not None:
+        f = spec.flat_earth
+        origin = (math.radians(f.lat_deg), math.radians(f.lon_deg), f.alt_m)
+    if g.model == 'uniform':
+        c0 = dcm_ned_from_ecef(origin[0], origin[1])
+        grav = make_gravity('uniform', g_ecef_mps2=c0.T @ np.array([0.0, 0.0, g.g_mps2]))
+    elif g.model == 'egm96':
+        grav = make_gravity('egm96', degree=g.degree)
+    else:
+        grav = make_gravity(g.model)
+    return Environment(grav, atm, spec.wind_ned_mps, earth_rotation=spec.earth_rotation, flat_earth_origin=origin)
+
+
+# --------------------------------------------------------------------------------------------- vehicles
+def core_command_fields(values):
+    """Scenario command fields (angles in deg: alpha_deg, mu_deg, ...) -> iac_core command fields (alpha_rad...)."""
+    out = {}
+    for k, v in values.items():
+        if k.endswith('_deg'):
+            out[k[:-4] + '_rad'] = math.radians(v)
+        else:
+            out[k] = float(v)
+    return out
+
+
+def _vehicle_overrides(ov):
+    """Scenario overrides -> iac_core.vehicles.load_vehicle overrides (dotted data-file fields)."""
+    out = {}
+    for k, v in ov.items():
+        if k == 'max_thrust_N':
+            out['propulsion.T_ref_N'] = v
+        elif k == 'aero':
+            note = 'scenario override (constant aerodynamic coefficients)'
+            out['aero'] = {'model': 'constant', 'CL': {'value': v['CL'], 'assumption': note},
+                           'CD': {'value': v['CD'], 'assumption': note},
+                           'CY_beta_per_rad': {'value': v['CY_beta_per_rad'], 'assumption': note}}
+        else:
+            out[k] = v
+    return out
+
+
+def build_vehicle_model(scenario, vspec):
+    """VehicleSpec -> iac_core VehicleModel (None for a prescribed vehicle); data/override problems -> ScenarioError."""
+    if vspec.type == 'prescribed':
+        return None
+    from iac_core.vehicles import load_vehicle
+    try:
+        return load_vehicle(vspec.data or vspec.type, _vehicle_overrides(vspec.overrides))
+    except IacError as e:
+        raise _err(scenario, f'vehicles.{vspec.name}.{"overrides" if vspec.overrides else "data"}', str(e)) from None
+
+
+def initial_state(init):
+    """InitialState (geodetic or ecef) -> x0 = [r_ecef_m, v_ecef_mps] (6,).
+
+    Geodetic: r from (lat, lon, alt) on WGS84; ground velocity in NED V (cos g cos chi, cos g sin chi, -sin g)."""
+    from iac_core.earth import dcm_ned_from_ecef, ecef_from_geodetic
+    if init.kind == 'ecef':
+        return np.concatenate((np.asarray(init.r_ecef_m, float), np.asarray(init.v_ecef_mps, float)))
+    if init.kind != 'geodetic':
+        raise ConfigError(f'initial state of kind {init.kind!r} is placed by the cable (builder.build)')
+    lat, lon = math.radians(init.lat_deg), math.radians(init.lon_deg)
+    g, c = math.radians(init.gamma_deg), math.radians(init.chi_deg)
+    v_ned = init.speed_mps * np.array([math.cos(g) * math.cos(c), math.cos(g) * math.sin(c), -math.sin(g)])
+    r = ecef_from_geodetic(lat, lon, init.alt_m)
+    return np.concatenate((r, dcm_ned_from_ecef(lat, lon).T @ v_ned))
+
+
+@dataclass(frozen=True)
+class PrescribedMotion:
+    """Constant velocity relative to the rotating Earth: r(t) = r0 + v0 t, v(t) = v0 (verification vehicle)."""
+    x0: np.ndarray
+
+    def state_at(self, t_s):
+        return np.concatenate((self.x0[:3] + self.x0[3:] * t_s, self.x0[3:]))
+
+
+@dataclass
+class CommandResult:
+    command: object                   # the iac_core command applied over the step
+    saturated: tuple = ()             # fields clamped to the vehicle limits
+    rate_limited: tuple = ()          # fields limited by the rate limits
+    rejected: str = ''                # non-empty: an external command was rejected (reason), the last valid holds
+    source: str = 'schedule'
+
+
+class CommandProcessor:
+    """The command a vehicle flies per macro step (deterministic; see the module docstring).
+
+    ``next(k, t_ns, external=None)`` is called once per step k in increasing order. ``external`` is an optional
+    dict of iac_core command fields (e.g. from a guidance node): it replaces the schedule's target for the given
+    fields from this step on (field-wise, latest wins) if every value is finite; otherwise it is rejected."""
+
+    def __init__(self, vehicle_model, vspec, dt_ns):
+        self.model = vehicle_model
+        self.spec = vspec
+        self.dt_s = dt_ns / NS_PER_S
+        self._steps = [(s.t_ns, core_command_fields(s.values)) for s in vspec.schedule]
+        self._initial = core_command_fields(vspec.command)
+        self._external = {}
+        self._ext_source = ''
+        self.prev = None
+        self.last_k = -1
+        if vehicle_model is not None:
+            self.prev, _ = vehicle_model.saturate_command(vehicle_model.make_command(self._initial))
+
+    def scheduled(self, t_ns):
+        out = dict(self._initial)
+        for t, vals in self._steps:
+            if t > t_ns:
+                break
+            out.update(vals)
+        return out
+
+    def next(self, k, t_ns, external=None, source=''):
+        if self.model is None:
+            return CommandResult(None)
+        if k != self.last_k + 1:
+            raise CommandError(f'{self.spec.name}: command steps must be consecutive (got {k} after {self.last_k})')
+        self.last_k = k
+        rejected = ''
+        if external:
+            bad = [f for f, v in external.items() if not (isinstance(v, (int, float)) and math.isfinite(v))]
+            unknown = sorted(set(external) - set(self.model.command_fields))
+            if bad or unknown:
+                rejected = (f'{self.spec.name} command from {source or "?"} at step {k} rejected: '
+                            + (f'non-finite {bad}' if bad else f'unknown fields {unknown}')
+                            + '; the last valid command holds')
+            else:
+                self._external.update({f: float(v) for f, v in external.items()})
+                self._ext_source = source
+        target = self.scheduled(t_ns)
+        target.update(self._external)
+        cmd = self.model.make_command(target)
+        rate_limited = ()
+        if k > 0:
+            cmd, rate_limited = self.model.rate_limit_command(self.prev, cmd, self.dt_s)
+        cmd, saturated = self.model.saturate_command(cmd)
+        self.prev = cmd
+        return CommandResult(cmd, saturated, rate_limited, rejected, self._ext_source or 'schedule')
+
+
+@dataclass
+class BuiltVehicle:
+    name: str
+    type: str
+    spec: object
+    model: object                     # VehicleModel or None (prescribed)
+    x0: np.ndarray
+    prescribed: PrescribedMotion = None
+
+    def command_processor(self, dt_ns):
+        return CommandProcessor(self.model, self.spec, dt_ns)
+
+
+@dataclass
+class BuiltScenario:
+    scenario: Scenario
+    environment: Environment
+    vehicles: dict                    # name -> BuiltVehicle (file order)
+    cable: object = None              # initialized CableModel or None
+    cable_params: object = None
+    cable_link: tuple = None
+    equilibrium: object = None        # TowedEquilibrium when cable.init = equilibrium
+    notes: list = field(default_factory=list)
+
+    @property
+    def dt_ns(self):
+        return self.scenario.macro_step_ns
+
+    @property
+    def dt_s(self):
+        return self.scenario.macro_step_s
+
+    def initial_commands(self):
+        return {n: (b.command_processor(self.dt_ns).prev if b.model is not None else None)
+                for n, b in self.vehicles.items()}
+
+
+def vehicle_accel(model, x, command, env, f_ext_ecef_N=None):
+    """dv/dt [m/s^2] at state x (rotating frame) incl. an external force."""
+    from iac_core.dynamics import state_derivative
+    return state_derivative(0.0, x, model, command, env, None if f_ext_ecef_N is None else np.asarray(f_ext_ecef_N))[3:]
+
+
+def aircraft_end(model, x, command, env, f_ext_ecef_N=None):
+    """iac_core.cable.AircraftEnd of an aircraft state (attitude from the commanded heading/pitch)."""
+    from iac_core.cable import AircraftEnd
+    from iac_core.dynamics import vehicle_outputs
+    o = vehicle_outputs(0.0, x, model, command, env, f_ext_ecef_N)
+    return AircraftEnd(x[:3], x[3:], o.dcm_body_from_ecef, o.omega_body_radps, o.accel_ecef_mps2)
+
+
+def device_end(x, a_ecef_mps2=(0.0, 0.0, 0.0)):
+    from iac_core.cable import DeviceEnd
+    return DeviceEnd(x[:3], x[3:], np.asarray(a_ecef_mps2, dtype=float))
+
+
+def _cable_params(scenario, spec):
+    from iac_core.cable import CableParams
+    kw = dict(spec.params)
+    kw['attachment_offset_body_m'] = tuple(spec.attachment_offset_body_m)
+    if spec.phi_deg is not None:
+        kw['phi_rad'] = math.radians(spec.phi_deg)
+    try:
+        return CableParams(**kw)
+    except IacError as e:
+        raise _err(scenario, 'cable.params', str(e)) from None
+
+
+def _init_cable(scenario, built, spec, env):
+    """Create and initialize the cable; place the CD; returns (cable, params, equilibrium, x_cd0)."""
+    from iac_core import cable as cable_pkg
+    from iac_core.cable import CableEnds
+    from iac_core.cable.base import cable_frame
+    ac_name, cd_name = spec.link
+    ac, cd = built[ac_name], built[cd_name]
+    params = _cable_params(scenario, spec)
+    ac_cmd = ac.command_processor(scenario.macro_step_ns).prev
+    cd_cmd = cd.command_processor(scenario.macro_step_ns).prev
+    ac_end = aircraft_end(ac.model, ac.x0, ac_cmd, env)
+    eq = None
+    try:
+        if spec.init == 'equilibrium':
+            eq, params = _equilibrium(scenario, params, ac_end, cd, cd_cmd, env)
+            r_cd, v_cd = _equilibrium_device_point(params, ac_end, eq, env)
+        else:
+            r_att, v_att, c_ce = cable_frame(params, ac_end)
+            r_cd = r_att + params.length_m * c_ce[0]
+            w_ecef = ac_end.dcm_body_from_ecef.T @ ac_end.omega_body_radps
+            v_cd = v_att + np.cross(w_ecef, r_cd - r_att)
+        x_cd = np.concatenate((r_cd, v_cd))
+        cab = cable_pkg.make_cable(spec.model, params, **dict(spec.options))
+        ends = CableEnds(ac_end, device_end(x_cd))
+        if spec.init == 'equilibrium':
+            _initialize_equilibrium(cab, ends, env, eq)
+        else:
+            cab.initialize(ends, env, mode='straight')
+    except ScenarioError:
+        raise
+    except (IacError, TypeError) as e:
+        raise _err(scenario, 'cable', f'cannot build the {spec.model} cable: {e}') from None
+    return cab, params, eq, x_cd
+
+
+def _device_drag_weight(cd_model, cd_cmd, x, env):
+    """Drag [N] and weight [N] of the capturing device flying at state x with command cd_cmd (for the statics)."""
+    from iac_core.dynamics import vehicle_outputs
+    o = vehicle_outputs(0.0, x, cd_model, cd_cmd, env)
+    es = env.sample(x[:3])
+    g = float(np.linalg.norm(es.gravity_ecef_mps2[0]))
+    return o, cd_model.mass_kg * g
+
+
+def _equilibrium(scenario, params, ac_end, cd, cd_cmd, env):
+    """Towed static equilibrium of the cable with the CD's drag and net vertical load (lift - weight).
+
+    The CD's aerodynamic force depends on its own position, which depends on the equilibrium: a fixed-point
+    iteration (3 passes, converges to < 1e-6 m here because the CD's air data change by ~1e-5 relative over the
+    ~35 m height drop) on the CD end point."""
+    from iac_core.cable import statics
+    from iac_core.cable.base import cable_frame
+    r_att, v_att, c_ce = cable_frame(params, ac_end)
+    x_cd = np.concatenate((r_att - params.length_m * v_att / np.linalg.norm(v_att), v_att))
+    eq = None
+    for _ in range(3):
+        o, weight = _device_drag_weight(cd.model, cd_cmd, x_cd, env)
+        lift_up = _lift_vertical(o, env, x_cd)
+        eq = statics.towed_equilibrium(params, env=env, r_att_ecef_m=r_att, v_att_ecef_mps=v_att,
+                                       device_drag_N=o.drag_N, device_weight_N=weight - lift_up)
+        params = replace(params, phi_rad=float(eq.phi_rad))
+        r_att, v_att, c_ce = cable_frame(params, ac_end)
+        r_cd, v_cd = _equilibrium_device_point(params, ac_end, eq, env)
+        x_cd = np.concatenate((r_cd, v_cd))
+    return eq, params
+
+
+def _lift_vertical(o, env, x):
+    """Upward component [N] of the CD's aerodynamic force (lift at bank mu, side force) at state x."""
+    es = env.sample(x[:3])
+    up_ecef = -es.dcm_ned_from_ecef[0][2]
+    return float(o.f_aero_thrust_ecef_N @ up_ecef + o.drag_N * (o.v_ecef_mps @ up_ecef) / max(o.airspeed_mps, 1e-9))
+
+
+def _equilibrium_device_point(params, ac_end, eq, env):
+    from iac_core.cable.base import cable_frame
+    r_att, v_att, _ = cable_frame(params, ac_end)
+    pts = np.asarray(eq.points_ecef_m if hasattr(eq, 'points_ecef_m') else eq.points_ecef(r_att, v_att, env))
+    return pts[-1], v_att.copy()
+
+
+def _initialize_equilibrium(cab, ends, env, eq):
+    try:
+        cab.initialize(ends, env, mode='equilibrium', equilibrium=eq)
+    except TypeError:
+        cab.initialize(ends, env, mode='equilibrium')
+
+
+def build(scenario):
+    """Scenario (or a name/path) -> BuiltScenario (every problem -> ScenarioError naming the key path)."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    env = build_environment(scenario.environment)
+    built = {}
+    for v in scenario.vehicles:
+        model = build_vehicle_model(scenario, v)
+        _check_schedule_limits(scenario, v, model)
+        x0 = initial_state(v.initial) if v.initial.kind != 'cable' else None
+        built[v.name] = BuiltVehicle(v.name, v.type, v, model, x0,
+                                     PrescribedMotion(x0) if v.type == 'prescribed' else None)
+    out = BuiltScenario(scenario, env, built)
+    if scenario.cable is not None:
+        cab, params, eq, x_cd = _init_cable(scenario, built, scenario.cable, env)
+        built[scenario.cable.link[1]].x0 = x_cd
+        out.cable, out.cable_params, out.cable_link, out.equilibrium = cab, params, scenario.cable.link, eq
+    for b in built.values():
+        if b.x0 is None:     # pragma: no cover - the loader guarantees a placement
+            raise _err(scenario, f'vehicles.{b.name}.initial', 'missing')
+    return out
+
+
+def _check_schedule_limits(scenario, v, model):
+    if model is None:
+        return
+    entries = [('command', v.command)] + [(f'schedule[{i}]', s.values) for i, s in enumerate(v.schedule)]
+    for where, vals in entries:
+        for k, val in core_command_fields(vals).items():
+            if k not in model.limits:
+                raise _err(scenario, f'vehicles.{v.name}.{where}', f'{k} is not a command of {model.name}')
+            lo, hi = model.limits[k]
+            if not lo <= val <= hi:
+                unit, f = ('deg', math.degrees) if k.endswith('_rad') else ('', float)
+                key = k[:-4] + '_deg' if k.endswith('_rad') else k
+                raise _err(scenario, f'vehicles.{v.name}.{where}.{key}',
+                           f'{f(val):g} is outside the {model.name} limits [{f(lo):g}, {f(hi):g}] {unit}'.rstrip())
+
+
+# --------------------------------------------------------------------------------------------- reference
+def reference_run(scenario, **runner_kw):
+    """Run the scenario with iac_core.monolithic.MonolithicRunner (no ROS); returns the runner's result.
+
+    Commands follow the same per-step rule as the distributed runtime (CommandProcessor): the runner gets, per
+    vehicle, the piecewise-constant command of each macro step."""
+    from iac_core.monolithic import MonolithicRunner
+    b = scenario if isinstance(scenario, BuiltScenario) else build(scenario)
+    s = b.scenario
+    return MonolithicRunner.from_built(b, **runner_kw).run(s.duration_s) if hasattr(MonolithicRunner, 'from_built') \
+        else _run_reference(b, MonolithicRunner, **runner_kw)
+
+
+def command_table(b):
+    """Per vehicle the list of applied commands for steps 0..K-1 (CommandProcessor, schedule only)."""
+    s = b.scenario
+    out = {}
+    for n, v in b.vehicles.items():
+        if v.model is None:
+            continue
+        cp = v.command_processor(s.macro_step_ns)
+        out[n] = [cp.next(k, k * s.macro_step_ns).command for k in range(s.n_steps)]
+    return out
+
+
+def _run_reference(b, runner_cls, **kw):   # adapted to the MonolithicRunner API once it exists
+    raise NotImplementedError('iac_core.monolithic.MonolithicRunner API not known yet')

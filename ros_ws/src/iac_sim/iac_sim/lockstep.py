@@ -1,0 +1,555 @@
+"""Lock-step participants and the wait-set runner that drives them (API: docs/runtime-contract.md).
+
+* :class:`Participant` -- base class of every lock-stepped node (one rclpy ``Node`` each). A subclass declares
+  its inputs (``add_input``: step-gated or latest-held) and outputs (``add_output``) and implements
+  ``on_tick(k, t_ns)`` (publish what is known at t_k, e.g. the state) and ``on_step(k, t_ns, inputs)``
+  (called once every gated input stamped t_k has arrived; publish the step's results). The base class
+  registers with the clock master (resend-until-acknowledged), buffers messages by their stamp (so arrival
+  order does not matter), acknowledges step k after ``on_step`` returns and stops on the run's final status.
+* :class:`Runner` -- one reused raw rcl wait set over every subscription of one or more agents (participants
+  and/or the clock master) in this process: the same classes run one per process (``processes`` mode) or
+  all in one process (``single`` mode). No executor, no callbacks, no ``spin_once``: the wait set takes the
+  serialized bytes (``take_message(raw=True)``) and deserializes only what a participant consumes.
+  Measured here against ``rclpy.experimental.EventsExecutor``: see docs/architecture.md ("Wait strategy").
+* :func:`participant_main` -- the ``main()`` of a participant module: ``python -m <module> --ros-args
+  -r __node:=<name> --params-file <file>``.
+
+Determinism: every data message's first field is a Header (or Time) stamped t_k; a participant computes step
+k only from messages stamped t_k (plus its own state), so its outputs do not depend on arrival order,
+timing or process layout.
+"""
+import os
+import random
+import signal
+import struct
+import sys
+import time
+from dataclasses import dataclass, field
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Header
+
+from iac_core.errors import ConfigError, StateError
+from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTick
+
+from . import topics as T
+
+NS_PER_S = 1_000_000_000
+REGISTER_PERIOD_S = 0.1        # resend period of Register until the master answers ready
+_HOUSEKEEPING_S = 0.05         # longest blocking wait: bounds the latency of signals and timeouts
+GOODBYE_STEP = 2**63           # StepAck.step of a participant's last message ("done, exiting")
+_STAMP_LE = struct.Struct('<iI')
+_STAMP_BE = struct.Struct('>iI')
+
+__all__ = ['NS_PER_S', 'GOODBYE_STEP', 'stamp_ns', 'time_msg', 'header', 'Agent', 'Participant', 'Runner', 'NodeSpec',
+           'TopicSpec', 'participant_main', 'run_agents', 'parameters_from_dict', 'ParticipantFailed']
+
+
+class ParticipantFailed(StateError):
+    """A participant (or the lock-step protocol) failed; the message names the participant and the step."""
+
+
+def stamp_ns(buf):
+    """Sim time [ns] of a serialized message whose first field is a Header or a builtin_interfaces/Time.
+
+    CDR layout: 4-byte encapsulation header (byte 1 odd = little endian), then int32 sec, uint32 nanosec.
+    """
+    sec, nsec = (_STAMP_LE if buf[1] & 1 else _STAMP_BE).unpack_from(buf, 4)
+    return sec * NS_PER_S + nsec
+
+
+def time_msg(t_ns):
+    """builtin_interfaces/Time of an integer ns sim time (t_ns >= 0)."""
+    t_ns = int(t_ns)
+    return Time(sec=t_ns // NS_PER_S, nanosec=t_ns % NS_PER_S)
+
+
+def header(t_ns, frame_id='ecef'):
+    """std_msgs/Header stamped with the sim time t_ns."""
+    return Header(stamp=time_msg(t_ns), frame_id=frame_id)
+
+
+def _flatten(d, prefix=''):
+    out = {}
+    for k, v in d.items():
+        key = f'{prefix}{k}'
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + '.'))
+        else:
+            out[key] = v
+    return out
+
+
+def parameters_from_dict(params):
+    """rclpy Parameters from a (nested) dict: nested keys become 'a.b'; tuples become lists.
+
+    Values must be bool, int, float, str or non-empty homogeneous lists of them (ROS parameter types)."""
+    out = []
+    for k, v in _flatten(dict(params or {})).items():
+        if isinstance(v, tuple):
+            v = list(v)
+        if isinstance(v, list) and not v:
+            raise ConfigError(f'parameter {k}: an empty list has no ROS parameter type; omit it or give a value')
+        out.append(Parameter(k, value=v))
+    return out
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One output topic of a node: name, type ('pkg/msg/Name') and whether it carries one message per step."""
+    topic: str
+    type: str
+    per_step: bool = True
+
+
+@dataclass
+class NodeSpec:
+    """How run_sim starts one participant.
+
+    processes mode: ``python -m <module> --ros-args -r __node:=<name> --params-file <out>/params/<name>.yaml``
+    single mode: ``importlib.import_module(module).make_participant(name, parameter_overrides=..., context=...)``.
+    ``outputs`` lists the topics the recorder records for this node.
+    """
+    name: str
+    module: str
+    params: dict = field(default_factory=dict)
+    outputs: list = field(default_factory=list)   # [TopicSpec]
+    role: str = 'participant'                       # 'participant' | 'clock_master' | 'recorder' | 'free'
+
+
+class _Sub:
+    __slots__ = ('sub', 'handler', 'msg_type')
+
+    def __init__(self, sub, handler):
+        self.sub = sub
+        self.handler = handler
+        self.msg_type = sub.msg_type
+
+
+class Agent:
+    """Something the Runner drives: an rclpy node, its raw subscriptions with byte handlers, periodic work."""
+
+    def __init__(self, name, *, context=None, parameter_overrides=None, use_global_arguments=True):
+        self.node = Node(name, context=context, parameter_overrides=parameter_overrides,
+                         use_global_arguments=use_global_arguments, start_parameter_services=False,
+                         enable_rosout=False)
+        self.name = self.node.get_name()
+        self.context = self.node.context
+        self._subs = []
+        self._services = []
+        self.done = False
+        self.exit_code = 0
+        self.final_message = ''
+        self.stats = {}
+
+    # -- endpoints ------------------------------------------------------------------------------------------
+    def _raw_subscription(self, topic, msg_type, handler, qos):
+        sub = self.node.create_subscription(msg_type, topic, _noop, qos, raw=True)
+        self._subs.append(_Sub(sub, handler))
+        return sub
+
+    def add_service(self, srv_type, name, handler):
+        """A service served by the runner's wait set: handler(request) -> response."""
+        srv = self.node.create_service(srv_type, name, _noop)
+        self._services.append((srv, handler))
+        return srv
+
+    def declare(self, name, default, description='', *, lo=None, hi=None, read_only=True):
+        """Declare a parameter with a descriptor (ranges for numbers) and return its validated value."""
+        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+        d = ParameterDescriptor(description=description, read_only=read_only)
+        if lo is not None or hi is not None:
+            if isinstance(default, int) and not isinstance(default, bool):
+                d.integer_range = [IntegerRange(from_value=int(lo if lo is not None else -2**63),
+                                                to_value=int(hi if hi is not None else 2**63 - 1), step=0)]
+            else:
+                d.floating_point_range = [FloatingPointRange(from_value=float(lo if lo is not None else -1e308),
+                                                             to_value=float(hi if hi is not None else 1e308),
+                                                             step=0.0)]
+        try:
+            value = self.node.declare_parameter(name, default, d).value
+        except Exception as exc:  # rclpy raises InvalidParameterValueException etc.: name the parameter
+            raise ConfigError(f'{self.name}: parameter {name}: {exc}') from None
+        if lo is not None and value < lo or hi is not None and value > hi:
+            raise ConfigError(f'{self.name}: parameter {name} = {value!r} outside [{lo}, {hi}]')
+        return value
+
+    # -- hooks for the runner ---------------------------------------------------------------------------
+    def poll(self, now):
+        """Periodic work (monotonic time now [s]); return the next time it wants to run (or None)."""
+        return None
+
+    def request_stop(self, reason):
+        """A signal arrived: stop cleanly."""
+        self.finish(0, reason)
+
+    def finish(self, exit_code, message):
+        if not self.done:
+            self.done = True
+            self.exit_code = exit_code
+            self.final_message = message
+            self.on_close()
+
+    def on_close(self):
+        """Release resources (called once, when the agent finishes for any reason)."""
+
+    def destroy(self):
+        try:
+            self.node.destroy_node()
+        except Exception:  # noqa: BLE001 -- best effort at shutdown
+            pass
+
+
+def _noop(*_):
+    return None
+
+
+class _Input:
+    __slots__ = ('topic', 'msg_type', 'key', 'gated', 'raw', 'buffer', 'latest', 'latest_obj', 'sub')
+
+    def __init__(self, topic, msg_type, key, gated, raw):
+        self.topic, self.msg_type, self.key, self.gated, self.raw = topic, msg_type, key, gated, raw
+        self.buffer = {}
+        self.latest = None
+        self.latest_obj = None
+        self.sub = None
+
+    def decode(self, buf):
+        return buf if self.raw else deserialize_message(buf, self.msg_type)
+
+
+class Participant(Agent):
+    """Base class of a lock-stepped node. Subclasses override on_start / on_tick / on_step / on_finish."""
+
+    def __init__(self, name, *, context=None, parameter_overrides=None, use_global_arguments=True):
+        super().__init__(name, context=context, parameter_overrides=parameter_overrides,
+                         use_global_arguments=use_global_arguments)
+        self.nonce = random.SystemRandom().getrandbits(63)
+        self.dt_ns = None
+        self.last_step = None
+        self.started = False
+        self._ready = False
+        self._inputs = []
+        self._outputs = {}       # topic -> publisher
+        self._current = None     # (k, t_ns) of the pending step
+        self._last_done = -1
+        self._next_register = 0.0
+        self._t_first_tick = None
+        self._cpu_first_tick = None
+        self._ack_msg = StepAck(participant=self.name)
+        self._raw_subscription(T.TICK, StepTick, self._on_tick_bytes, T.QOS_CONTROL)
+        self._raw_subscription(T.REGISTER_ACK, RegisterAck, self._on_register_ack_bytes, T.QOS_CONTROL)
+        self._raw_subscription(T.STATUS, RunStatus, self._on_status_bytes, T.QOS_LATCHED)
+        self._ack_pub = self.node.create_publisher(StepAck, T.ACK, T.QOS_CONTROL)
+        self._register_pub = self.node.create_publisher(Register, T.REGISTER, T.QOS_CONTROL)
+        self._control_inputs = [T.TICK, T.REGISTER_ACK, T.STATUS]
+        self._control_outputs = {T.ACK: self._ack_pub, T.REGISTER: self._register_pub}
+
+    # -- declaration API --------------------------------------------------------------------------------
+    def add_input(self, topic, msg_type, key=None, *, gated=True, raw=False, qos=None):
+        """Subscribe to ``topic``. gated=True: step k waits for exactly one message stamped t_k on it
+        (``inputs[key]`` in on_step). gated=False: the latest message received (or None) is passed as is
+        (free-running sources such as an external guidance node). raw=True: pass the CDR bytes."""
+        if self.started:
+            raise StateError(f'{self.name}: add_input({topic!r}) after the run started')
+        inp = _Input(topic, msg_type, key or topic, gated, raw)
+        inp.sub = self._raw_subscription(topic, msg_type, lambda b, i=inp: self._on_input_bytes(i, b),
+                                         qos or T.QOS_STEP)
+        self._inputs.append(inp)
+        return inp.key
+
+    def add_output(self, topic, msg_type, qos=None):
+        """Create the publisher of an output topic; returns the rclpy Publisher (``.publish(msg)``)."""
+        if topic in self._outputs:
+            raise ConfigError(f'{self.name}: output {topic} declared twice')
+        pub = self.node.create_publisher(msg_type, topic, qos or T.QOS_STEP)
+        self._outputs[topic] = pub
+        return pub
+
+    # -- hooks ------------------------------------------------------------------------------------------
+    def on_start(self, dt_ns, last_step):
+        """Called once before the first tick with the run's macro step and final step index."""
+
+    def on_tick(self, k, t_ns):
+        """Step k begins (t_k = t_ns): publish what is known at t_k (e.g. the state)."""
+
+    def on_step(self, k, t_ns, inputs):
+        """Every gated input stamped t_k has arrived (inputs: key -> message). Advance to t_k+1 unless
+        ``self.is_last_step(k)`` and publish the step's results; the base class acks k afterwards."""
+
+    def on_finish(self, state, message):
+        """The run ended (RunStatus state DONE / FAILED / STOPPED, or a signal)."""
+
+    def is_last_step(self, k):
+        return self.last_step is not None and k >= self.last_step
+
+    # -- internals --------------------------------------------------------------------------------------
+    def _endpoint_counts(self):
+        ins = self._control_inputs + [i.topic for i in self._inputs]
+        in_counts = [s.sub.get_publisher_count() for s in self._subs]
+        outs = list(self._control_outputs) + list(self._outputs)
+        pubs = list(self._control_outputs.values()) + list(self._outputs.values())
+        return ins, in_counts, outs, [p.get_subscription_count() for p in pubs]
+
+    def poll(self, now):
+        if self.done or self._ready:
+            return None
+        if now >= self._next_register:
+            ins, in_counts, outs, out_counts = self._endpoint_counts()
+            self._register_pub.publish(Register(participant=self.name, nonce=self.nonce, pid=os.getpid(),
+                                                inputs=ins, input_publishers=in_counts, outputs=outs,
+                                                output_subscribers=out_counts))
+            self._next_register = now + REGISTER_PERIOD_S
+        return self._next_register
+
+    def _start(self, dt_ns, last_step):
+        if not self.started:
+            self.dt_ns, self.last_step = int(dt_ns), int(last_step)
+            self.started = True
+            self.on_start(self.dt_ns, self.last_step)
+
+    def _on_register_ack_bytes(self, buf):
+        msg = deserialize_message(buf, RegisterAck)
+        if msg.participant != self.name or msg.nonce != self.nonce:
+            return
+        if not msg.accepted:
+            raise ParticipantFailed(f'{self.name}: registration refused by the clock master: {msg.message}')
+        if msg.ready:
+            self._ready = True
+            self._start(msg.dt_ns, msg.last_step)
+
+    def _on_status_bytes(self, buf):
+        msg = deserialize_message(buf, RunStatus)
+        if msg.state in (RunStatus.DONE, RunStatus.FAILED, RunStatus.STOPPED):
+            self._finish_run(msg.state, msg.message)
+
+    def _finish_run(self, state, message):
+        if self.done:
+            return
+        try:
+            self.on_finish(state, message)
+        finally:
+            self.finish(0, message)
+            try:
+                self._ack_pub.publish(StepAck(step=GOODBYE_STEP, participant=self.name))
+            except Exception:  # noqa: BLE001 -- context already shut down
+                pass
+
+    def request_stop(self, reason):
+        self._finish_run(RunStatus.STOPPED, reason)
+
+    def _on_tick_bytes(self, buf):
+        if self.done:
+            return
+        tick = deserialize_message(buf, StepTick)
+        k = tick.step
+        if k <= self._last_done or (self._current is not None and self._current[0] == k):
+            return  # duplicate
+        if self._current is not None:
+            raise ParticipantFailed(f'{self.name}: tick {k} while step {self._current[0]} is still pending')
+        self._ready = True
+        self._start(tick.dt_ns, tick.last_step)
+        if self._t_first_tick is None:
+            self._t_first_tick = time.perf_counter()
+            self._cpu_first_tick = time.process_time()
+        self._current = (k, tick.t_ns)
+        self._guard(self.on_tick, k, tick.t_ns)
+        self._try_step()
+
+    def _on_input_bytes(self, inp, buf):
+        if not inp.gated:
+            inp.latest = buf
+            inp.latest_obj = None
+            return
+        t = stamp_ns(buf)
+        if t in inp.buffer:
+            raise ParticipantFailed(f'{self.name}: two messages on {inp.topic} stamped {t} ns '
+                                    '(a gated input carries exactly one message per step)')
+        if self._current is None and self.dt_ns and t <= self._last_done * self.dt_ns:
+            raise ParticipantFailed(f'{self.name}: message on {inp.topic} for the finished step at {t} ns')
+        inp.buffer[t] = buf
+        if self._current is not None and self._current[1] == t:
+            self._try_step()
+
+    def _try_step(self):
+        k, t = self._current
+        for inp in self._inputs:
+            if inp.gated and t not in inp.buffer:
+                return
+        inputs = {}
+        for inp in self._inputs:
+            if inp.gated:
+                inputs[inp.key] = inp.decode(inp.buffer.pop(t))
+            else:
+                if inp.latest is not None and inp.latest_obj is None:
+                    inp.latest_obj = inp.decode(inp.latest)
+                inputs[inp.key] = inp.latest_obj
+        self._guard(self.on_step, k, t, inputs)
+        self._current = None
+        self._last_done = k
+        ack = self._ack_msg
+        ack.stamp = time_msg(t)
+        ack.step = k
+        self._ack_pub.publish(ack)
+        if self.is_last_step(k):
+            self.stats = {'steps': k + 1, 'wall_s': time.perf_counter() - self._t_first_tick,
+                          'cpu_s': time.process_time() - self._cpu_first_tick}
+
+    def _guard(self, fn, k, *args):
+        try:
+            fn(k, *args)
+        except Exception as exc:
+            reason = f'{type(exc).__name__}: {exc}'.splitlines()[0]
+            self._ack_pub.publish(StepAck(stamp=time_msg(k * (self.dt_ns or 0)), step=k, participant=self.name,
+                                          error=reason[:500]))
+            raise ParticipantFailed(f'{self.name} failed at step {k}: {reason}') from exc
+
+
+class Runner:
+    """Drives agents with one reused raw wait set (one process). ``run()`` returns when every agent is done."""
+
+    def __init__(self, agents, context=None):
+        self.agents = list(agents)
+        if not self.agents:
+            raise ConfigError('Runner needs at least one agent')
+        self.context = context or self.agents[0].context
+        self.stop_reason = None
+        self._build()
+
+    def _build(self):
+        self._subs = [s for a in self.agents for s in a._subs]
+        self._srvs = [s for a in self.agents for s in a._services]
+        self._by_ptr = {s.sub.handle.pointer: s for s in self._subs}
+        self._srv_by_ptr = {srv.handle.pointer: (srv, h) for srv, h in self._srvs}
+        self._ws = _rclpy.WaitSet(len(self._subs), 0, 0, 0, len(self._srvs), 0, self.context.handle)
+        self._nsubs = len(self._subs)
+
+    def request_stop(self, reason):
+        """Thread/signal-safe: the loop stops its agents at the next wake-up (<= 50 ms)."""
+        self.stop_reason = reason
+
+    def run(self):
+        ws = self._ws
+        handles = [s.sub.handle for s in self._subs]
+        srv_handles = [srv.handle for srv, _ in self._srvs]
+        by_ptr, srv_by_ptr = self._by_ptr, self._srv_by_ptr
+        next_poll = 0.0
+        while True:
+            live = [a for a in self.agents if not a.done]
+            if not live:
+                return
+            if self.stop_reason is not None:
+                for a in live:
+                    a.request_stop(self.stop_reason)
+                continue
+            now = time.monotonic()
+            if now >= next_poll:
+                nxt = now + _HOUSEKEEPING_S
+                for a in live:
+                    d = a.poll(now)
+                    if d is not None and d < nxt:
+                        nxt = d
+                next_poll = nxt
+                if all(a.done for a in self.agents):
+                    return
+            if sum(len(a._subs) for a in self.agents) != self._nsubs:
+                self._build()
+                return self.run()
+            ws.clear_entities()
+            for h in handles:
+                ws.add_subscription(h)
+            for h in srv_handles:
+                ws.add_service(h)
+            timeout = max(0.0, min(next_poll - time.monotonic(), _HOUSEKEEPING_S))
+            ws.wait(int(timeout * 1e9))
+            for ptr in ws.get_ready_entities('subscription'):
+                s = by_ptr[ptr]
+                take = s.sub.handle.take_message
+                while True:
+                    got = take(s.msg_type, True)
+                    if got is None:
+                        break
+                    s.handler(got[0])
+            if srv_handles:
+                for ptr in ws.get_ready_entities('service'):
+                    srv, handler = srv_by_ptr[ptr]
+                    req = srv.handle.service_take_request(srv.srv_type.Request)
+                    if req is not None and req[0] is not None:
+                        srv.handle.service_send_response(handler(req[0]), req[1])
+
+
+def run_agents(agents, *, install_signals=True):
+    """Run agents in this process until all are done; SIGINT/SIGTERM stop them cleanly.
+
+    Returns the first non-zero exit code of an agent (or 0). An exception in an agent (e.g.
+    ParticipantFailed) stops every other agent of the process with that reason and is re-raised."""
+    runner = Runner(agents)
+    old = {}
+    if install_signals:
+        def handler(signum, _frame):
+            runner.request_stop(f'stopped by {signal.Signals(signum).name}')
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, handler)
+    try:
+        runner.run()
+    except BaseException as exc:
+        for a in agents:
+            if not a.done:
+                try:
+                    if isinstance(a, Participant):
+                        a._finish_run(RunStatus.FAILED, str(exc))
+                    else:
+                        a.request_stop(str(exc))
+                except Exception:  # noqa: BLE001 -- closing the others must not mask the cause
+                    pass
+        raise
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+    _write_stats(agents)
+    return next((a.exit_code for a in agents if a.exit_code), 0)
+
+
+def _write_stats(agents):
+    """If IAC_STATS_DIR is set, write each agent's run statistics (<dir>/<name>.json) for bench/run_sim."""
+    d = os.environ.get('IAC_STATS_DIR')
+    if not d:
+        return
+    import json
+    os.makedirs(d, exist_ok=True)
+    for a in agents:
+        if a.stats:
+            with open(os.path.join(d, f'{a.name}.json'), 'w') as f:
+                json.dump(dict(a.stats, pid=os.getpid()), f)
+
+
+def participant_main(factory, argv=None):
+    """``main()`` of a node module: init rclpy from argv (``--ros-args ...``), build the agent with
+    ``factory()``, run it, and return the process exit code (1 with a one-line reason on failure)."""
+    argv = list(sys.argv if argv is None else argv)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    agent = None
+    try:
+        agent = factory()
+        return run_agents([agent])
+    except Exception as exc:  # one line on stderr, non-zero exit: run_sim names the node
+        name = agent.name if agent is not None else os.path.basename(argv[0])
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if not msg.startswith(name):
+            msg = f'{name}: {msg}'
+        print(f'error: {msg}', file=sys.stderr, flush=True)
+        return 1
+    finally:
+        if agent is not None:
+            agent.destroy()
+        try:
+            rclpy.shutdown()
+        except Exception:  # noqa: BLE001
+            pass

@@ -1,0 +1,35 @@
+# Study 1 of the seed paper (sec. 4): the aircraft (AC) towing its capturing device (CD) on the flexible
+# 300 m / 500 kg steel cable. The AC starts at 12 km and 260 m/s in a gentle continuous descent (fixed pitch
+# and throttle below the level-flight trim); the CD's angle of attack is stepped at 10 s, its angle of attack and
+# bank angle together at 50 s. The cable starts at its towed static equilibrium (cable.init: equilibrium:
+# iac_core.cable.statics.towed_equilibrium gives the shape, the attachment rotation phi and the CD position),
+# so the run starts without an artificial transient. Schema: scenarios/schema.md.
+name: study1_ac_cd
+description: AC + CD on the flexible cable; CD alpha step at 10 s, alpha + bank step at 50 s (seed paper, study 1)
+macro_step_s: 0.01
+duration_s: 100.0
+environment:
+  gravity: {model: egm96, degree: 8}
+  atmosphere: {model: ussa76}
+  earth_rotation: true
+  wind_ned_mps: [0.0, 0.0, 0.0]
+vehicles:
+  ac:
+    type: ac
+    initial: {lat_deg: 45.0, lon_deg: 10.0, alt_m: 12000.0, speed_mps: 260.0, gamma_deg: -1.0, chi_deg: 90.0}
+    command: {throttle: 0.45, c_a: 1.0, theta_deg: 1.5, psi_deg: 90.0}
+  cd:
+    type: cd
+    # no initial state: the cable places the CD at its towed equilibrium behind and below the AC
+    command: {alpha_deg: 4.0, mu_deg: 0.0, beta_deg: 0.0}
+    schedule:
+      - {t_s: 10.0, alpha_deg: 8.0}
+      - {t_s: 50.0, alpha_deg: 4.0, mu_deg: 20.0}
+cable:
+  model: modal_beam
+  link: [ac, cd]
+  init: equilibrium
+  params: {length_m: 300.0, mass_kg: 500.0}
+recording:
+  storage: mcap
+  topics: all
