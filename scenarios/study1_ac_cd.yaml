@@ -17,19 +17,25 @@ vehicles:
   ac:
     type: ac
     initial: {lat_deg: 45.0, lon_deg: 10.0, alt_m: 12000.0, speed_mps: 260.0, gamma_deg: -1.0, chi_deg: 90.0}
-    command: {throttle: 0.45, c_a: 1.0, theta_deg: 1.5, psi_deg: 90.0}
+    # trimmed for the steady 1-deg descent incl. the cable's pull (fsolve on the initial acceleration along and
+    # normal to the flight path; alpha = 0.85 deg): fixed pitch and throttle, no autopilot
+    command: {throttle: 0.6095, c_a: 1.0, theta_deg: -0.1516, psi_deg: 90.0}
   cd:
     type: cd
     # no initial state: the cable places the CD at its towed equilibrium behind and below the AC
-    command: {alpha_deg: 4.0, mu_deg: 0.0, beta_deg: 0.0}
+    # alpha 0.5 deg: lift ~ weight, the towed cable is nearly straight (chord 299.94 m of 300 m)
+    command: {alpha_deg: 0.5, mu_deg: 0.0, beta_deg: 0.0}
     schedule:
-      - {t_s: 10.0, alpha_deg: 8.0}
-      - {t_s: 50.0, alpha_deg: 4.0, mu_deg: 20.0}
+      - {t_s: 10.0, alpha_deg: 2.0}
+      - {t_s: 50.0, alpha_deg: 3.0, mu_deg: 15.0}
 cable:
   model: modal_beam
   link: [ac, cd]
   init: equilibrium
   params: {length_m: 300.0, mass_kg: 500.0}
+  options:                 # per model; the one of `model` is used (switch with --set cable.model=...)
+    modal_beam: {order: second}   # geometric stiffening: a towed cable's lateral stiffness comes from its tension
+    lumped_mass: {n_segments: 20}
 recording:
   storage: mcap
   topics: all

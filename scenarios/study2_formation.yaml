@@ -27,15 +27,21 @@ vehicles:
   ac:
     type: ac
     initial: {lat_deg: 45.0, lon_deg: 10.0, alt_m: 10000.0, speed_mps: 140.0, gamma_deg: 0.0, chi_deg: 90.0}
-    command: {throttle: 0.45, c_a: 1.0, theta_deg: 8.0, psi_deg: 90.0}
+    # trimmed for level flight incl. the cable's pull (initial acceleration along/normal to the path = 0;
+    # alpha = 8.6 deg at this slow speed, CL ~ 0.9)
+    command: {throttle: 0.5030, c_a: 1.0, theta_deg: 8.6024, psi_deg: 90.0}
   cd:
     type: cd
-    command: {alpha_deg: 4.0, mu_deg: 0.0, beta_deg: 0.0}
+    # alpha 1 deg: the towed cable is nearly straight (chord 299.83 m of 300 m) at 140 m/s
+    command: {alpha_deg: 1.0, mu_deg: 0.0, beta_deg: 0.0}
 cable:
   model: modal_beam
   link: [ac, cd]
   init: equilibrium
   params: {length_m: 300.0, mass_kg: 500.0}
+  options:                 # per model; the one of `model` is used (switch with --set cable.model=...)
+    modal_beam: {order: second}   # geometric stiffening: a towed cable's lateral stiffness comes from its tension
+    lumped_mass: {n_segments: 20}
 sensors:
   lv_cd_distance: {type: distance, between: [lv, cd]}
 recording:

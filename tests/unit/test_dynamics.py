@@ -263,12 +263,10 @@ def test_glider_bank_wind_and_outputs():
     assert o.mu_rad == 0.4
     f_ned = c @ o.f_aero_thrust_ecef_N
     q_s = 0.5 * 0.311938 * (v_air @ v_air) * 10.0
-    lift_dir = np.cross(v_air, np.cross(np.array([0, 0, 1.0]), v_air))   # horizontal-right x airspeed...
     y0 = np.cross([0, 0, 1.0], v_air)
     y0 /= np.linalg.norm(y0)
     assert f_ned @ y0 == pytest.approx(q_s * 0.6 * math.sin(0.4), rel=1e-10)
     assert f_ned @ (v_air / np.linalg.norm(v_air)) == pytest.approx(-q_s * 0.08, rel=1e-10)
-    del lift_dir
     gamma, chi = flight_path_angles(v_ned)
     assert (o.gamma_rad, o.chi_rad) == pytest.approx((gamma, chi), abs=1e-12)
 
@@ -289,7 +287,7 @@ def test_bad_command_and_state_raise_typed_errors():
 
 
 def test_splitting_with_aero_and_gravity_converges_second_order():
-    """The full splitting (stiff impedance + real CD aero + rotating central gravity) against DOP853 on the same
+    """The full splitting (stiff impedance + real CD aero + rotating central gravity) against fine RK4 on the same
     continuous force f = f0 + K (r - R0 - V0 t) + C (v - V0) (the per-step ImpedanceForce re-anchored at each t_k)."""
     env = Environment(CentralGravity(), AIR12)
     veh = load_vehicle('cd')
@@ -300,15 +298,17 @@ def test_splitting_with_aero_and_gravity_converges_second_order():
     f0 = np.array([-3000.0, 500.0, 1000.0])
     x0 = np.concatenate((r0 + np.array([0.05, 0.0, -0.03]), v0))
     cmd = GliderCommand(0.05, 0.2)
-    t_end = 0.3
-    imp0 = ImpedanceForce(f0, kmat, cmat, r0, v0)
-    ref = solve_ivp(lambda t, x: state_derivative(t, x, veh, cmd, env, imp0, tau=t), (0, t_end), x0,
-                    method='DOP853', rtol=1e-12, atol=1e-10).y[:, -1]
+    t_end = 0.1
+    # reference: classical RK4 at dt = 1e-4 s (omega dt = 0.015: RK4 error ~ (omega dt)^4 ~ 5e-8 relative, far below
+    # the splitting errors ~1e-5 m compared here); solve_ivp needs ~10x longer for the same accuracy here
+    ref = x0.copy()
+    dt_ref = 1e-4
+    for n in range(int(round(t_end / dt_ref))):
+        ref = rk4_step(n * dt_ref, dt_ref, ref, veh, cmd, env, ImpedanceForce(f0, kmat, cmat, r0 + v0 * n * dt_ref, v0))
     errs = []
-    for dt in (4e-3, 2e-3, 1e-3):
+    for dt in (2e-3, 1e-3, 5e-4):
         x = x0.copy()
-        n_steps = int(round(t_end / dt))
-        for n in range(n_steps):
+        for n in range(int(round(t_end / dt))):
             imp = ImpedanceForce(f0, kmat, cmat, r0 + v0 * n * dt, v0)
             x = impedance_splitting_step(n * dt, dt, x, veh, cmd, env, imp)
         errs.append(np.linalg.norm(x[:3] - ref[:3]))

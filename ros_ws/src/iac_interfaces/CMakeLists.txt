@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Register.msg"
   "msg/RegisterAck.msg"
   "msg/RunStatus.msg"
+  "msg/RelativeDistance.msg"
   "srv/GetEnvironment.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )

@@ -101,7 +101,7 @@ class AeroTable:
         # fast scalar path: python lists for bisect, stacked (na, nm, 3) table of CL, CD, CY_beta
         self._a = self.alpha_rad.tolist()
         self._m = self.mach.tolist()
-        self._t = np.stack((self.CL, self.CD, self.CY_beta), axis=-1)
+        self._t = np.stack((self.CL, self.CD, self.CY_beta), axis=-1).tolist()   # nested lists: fast scalar access
 
     def _locate(self, nodes, x, label, scale=1.0, unit=''):
         lo, hi = nodes[0], nodes[-1]
@@ -124,10 +124,12 @@ class AeroTable:
         """(CL, CD, CY_beta, clamped) at one point, bilinear."""
         i, wa, ca = self._locate(self._a, float(alpha_rad), 'alpha', 180.0 / math.pi, ' deg')
         j, wm, cm = self._locate(self._m, float(mach), 'mach')
-        t = self._t
-        v = ((1.0 - wa) * ((1.0 - wm) * t[i, j] + wm * t[i, j + 1])
-             + wa * ((1.0 - wm) * t[i + 1, j] + wm * t[i + 1, j + 1]))
-        return float(v[0]), float(v[1]), float(v[2]), (ca or cm)
+        r0, r1 = self._t[i], self._t[i + 1]
+        a, b, c, d = r0[j], r0[j + 1], r1[j], r1[j + 1]
+        w00, w01, w10, w11 = (1.0 - wa) * (1.0 - wm), (1.0 - wa) * wm, wa * (1.0 - wm), wa * wm
+        return (w00 * a[0] + w01 * b[0] + w10 * c[0] + w11 * d[0],
+                w00 * a[1] + w01 * b[1] + w10 * c[1] + w11 * d[1],
+                w00 * a[2] + w01 * b[2] + w10 * c[2] + w11 * d[2], (ca or cm))
 
     def coefficients(self, alpha_rad, mach, beta_rad=0.0):
         cl, cd, cyb, clamped = self.lookup(alpha_rad, mach)

@@ -212,6 +212,8 @@ class BuiltScenario:
     cable_params: object = None
     cable_link: tuple = None
     equilibrium: object = None        # TowedEquilibrium when cable.init = equilibrium
+    ends0: object = None              # CableEnds at t = 0
+    initial_forces: dict = field(default_factory=dict)   # vehicle name -> cable force on it at t = 0 [N, ECEF]
     notes: list = field(default_factory=list)
 
     @property
@@ -259,7 +261,7 @@ def _cable_params(scenario, spec):
 
 
 def _init_cable(scenario, built, spec, env):
-    """Create and initialize the cable; place the CD; returns (cable, params, equilibrium, x_cd0)."""
+    """Create and initialize the cable; place the CD -> (cable, params, equilibrium, x_cd0, ends0)."""
     from iac_core import cable as cable_pkg
     from iac_core.cable import CableEnds
     from iac_core.cable.base import cable_frame
@@ -272,78 +274,100 @@ def _init_cable(scenario, built, spec, env):
     eq = None
     try:
         if spec.init == 'equilibrium':
-            eq, params = _equilibrium(scenario, params, ac_end, cd, cd_cmd, env)
-            r_cd, v_cd = _equilibrium_device_point(params, ac_end, eq, env)
+            eq, params, x_cd = _equilibrium(scenario, params, ac_end, ac, ac_cmd, cd, cd_cmd, env)
         else:
             r_att, v_att, c_ce = cable_frame(params, ac_end)
             r_cd = r_att + params.length_m * c_ce[0]
             w_ecef = ac_end.dcm_body_from_ecef.T @ ac_end.omega_body_radps
-            v_cd = v_att + np.cross(w_ecef, r_cd - r_att)
-        x_cd = np.concatenate((r_cd, v_cd))
+            x_cd = np.concatenate((r_cd, v_att + np.cross(w_ecef, r_cd - r_att)))
         cab = cable_pkg.make_cable(spec.model, params, **dict(spec.options))
-        ends = CableEnds(ac_end, device_end(x_cd))
-        if spec.init == 'equilibrium':
-            _initialize_equilibrium(cab, ends, env, eq)
-        else:
-            cab.initialize(ends, env, mode='straight')
+        # the CD starts moving with the attachment: its acceleration is the AC's (the cable then balances its
+        # aerodynamic loads); only the positions of ends0 matter downstream (cable request points at k = 0)
+        ends = CableEnds(ac_end, device_end(x_cd, ac_end.a_ecef_mps2))
+        if spec.init == 'equilibrium' and spec.model == 'modal_beam':
+            x_cd = _beam_chord_point(params, ac_end, eq, x_cd)
+            ends = CableEnds(ac_end, device_end(x_cd, ac_end.a_ecef_mps2))
+        _initialize_cable(cab, ends, env, spec.init, eq)
     except ScenarioError:
         raise
     except (IacError, TypeError) as e:
-        raise _err(scenario, 'cable', f'cannot build the {spec.model} cable: {e}') from None
-    return cab, params, eq, x_cd
+        raise _err(scenario, 'cable', f'cannot build the {spec.model} cable ({spec.init}): {e}') from None
+    return cab, params, eq, x_cd, ends
 
 
-def _device_drag_weight(cd_model, cd_cmd, x, env):
-    """Drag [N] and weight [N] of the capturing device flying at state x with command cd_cmd (for the statics)."""
+def _device_loads(cd_model, cd_cmd, x, env):
+    """(drag along the flow [N], net downward load = weight - lift [N], airspeed, density) of the CD at state x.
+
+    The aerodynamic force is split along the relative flow (drag) and the local down axis (lift and weight), the
+    two loads of ``cable.statics.towed_equilibrium``."""
     from iac_core.dynamics import vehicle_outputs
     o = vehicle_outputs(0.0, x, cd_model, cd_cmd, env)
     es = env.sample(x[:3])
-    g = float(np.linalg.norm(es.gravity_ecef_mps2[0]))
-    return o, cd_model.mass_kg * g
+    g = np.asarray(es.gravity_ecef_mps2[0], dtype=float)
+    gn = float(np.linalg.norm(g))
+    e_down = g / gn
+    v_air = x[3:] - es.wind_ecef_mps[0]
+    e_flow = -v_air / np.linalg.norm(v_air)
+    f = np.asarray(o.f_aero_thrust_ecef_N, dtype=float)
+    drag = float(f @ e_flow)
+    return drag, cd_model.mass_kg * gn + float(f @ e_down)
 
 
-def _equilibrium(scenario, params, ac_end, cd, cd_cmd, env):
-    """Towed static equilibrium of the cable with the CD's drag and net vertical load (lift - weight).
+EQUILIBRIUM_ITERATIONS = 4
 
-    The CD's aerodynamic force depends on its own position, which depends on the equilibrium: a fixed-point
-    iteration (3 passes, converges to < 1e-6 m here because the CD's air data change by ~1e-5 relative over the
-    ~35 m height drop) on the CD end point."""
+
+def _equilibrium(scenario, params, ac_end, ac, ac_cmd, cd, cd_cmd, env):
+    """Towed static equilibrium (``iac_core.cable.statics``) with the CD's own aerodynamic loads.
+
+    The CD's drag and lift depend on where it flies, which depends on the equilibrium: a fixed-point iteration
+    (EQUILIBRIUM_ITERATIONS passes from a start 300 m straight behind; the CD's air data change by ~1e-5 relative
+    over the ~10-50 m height differences involved, so the end point converges to well below a millimetre).
+    phi = the chord angle minus the AC body pitch (``TowedEquilibrium.phi_chord_rad``): the modal beam's floating
+    frame is aligned with the chord so its elastic coordinates start small."""
     from iac_core.cable import statics
     from iac_core.cable.base import cable_frame
-    r_att, v_att, c_ce = cable_frame(params, ac_end)
-    x_cd = np.concatenate((r_att - params.length_m * v_att / np.linalg.norm(v_att), v_att))
-    eq = None
-    for _ in range(3):
-        o, weight = _device_drag_weight(cd.model, cd_cmd, x_cd, env)
-        lift_up = _lift_vertical(o, env, x_cd)
-        eq = statics.towed_equilibrium(params, env=env, r_att_ecef_m=r_att, v_att_ecef_mps=v_att,
-                                       device_drag_N=o.drag_N, device_weight_N=weight - lift_up)
-        params = replace(params, phi_rad=float(eq.phi_rad))
-        r_att, v_att, c_ce = cable_frame(params, ac_end)
-        r_cd, v_cd = _equilibrium_device_point(params, ac_end, eq, env)
-        x_cd = np.concatenate((r_cd, v_cd))
-    return eq, params
-
-
-def _lift_vertical(o, env, x):
-    """Upward component [N] of the CD's aerodynamic force (lift at bank mu, side force) at state x."""
-    es = env.sample(x[:3])
-    up_ecef = -es.dcm_ned_from_ecef[0][2]
-    return float(o.f_aero_thrust_ecef_N @ up_ecef + o.drag_N * (o.v_ecef_mps @ up_ecef) / max(o.airspeed_mps, 1e-9))
-
-
-def _equilibrium_device_point(params, ac_end, eq, env):
-    from iac_core.cable.base import cable_frame
+    from iac_core.dynamics import vehicle_outputs
+    o_ac = vehicle_outputs(0.0, ac.x0, ac.model, ac_cmd, env)
     r_att, v_att, _ = cable_frame(params, ac_end)
-    pts = np.asarray(eq.points_ecef_m if hasattr(eq, 'points_ecef_m') else eq.points_ecef(r_att, v_att, env))
-    return pts[-1], v_att.copy()
+    es = env.sample(r_att)
+    g = np.asarray(es.gravity_ecef_mps2[0], dtype=float)
+    gn = float(np.linalg.norm(g))
+    v_air = v_att - es.wind_ecef_mps[0]
+    x_cd = np.concatenate((r_att - params.length_m * v_air / np.linalg.norm(v_air), v_att))
+    eq = None
+    for _ in range(EQUILIBRIUM_ITERATIONS):
+        drag, w_eff = _device_loads(cd.model, cd_cmd, x_cd, env)
+        eq = statics.towed_equilibrium(float(np.linalg.norm(v_air)), float(es.density_kgpm3[0]), max(drag, 0.0),
+                                       w_eff, params, gravity_mps2=gn, flight_path_angle_rad=float(o_ac.gamma_rad),
+                                       body_pitch_rad=float(o_ac.theta_rad))
+        pts, vel = statics.equilibrium_points_ecef(params, r_att, v_att, env, [params.length_m], equilibrium=eq)
+        x_cd = np.concatenate((pts[-1], vel[-1]))
+    params = replace(params, phi_rad=float(eq.phi_chord_rad))
+    return eq, params, x_cd
 
 
-def _initialize_equilibrium(cab, ends, env, eq):
-    try:
-        cab.initialize(ends, env, mode='equilibrium', equilibrium=eq)
-    except TypeError:
-        cab.initialize(ends, env, mode='equilibrium')
+def _beam_chord_point(params, ac_end, eq, x_cd):
+    """CD start point for the modal beam: on the statics chord (the beam's floating-frame x axis, phi = chord angle
+    - pitch) at the unstretched length plus the static stretch of the mean tension (T L / EA).
+
+    The one-mode-per-type beam cannot take the statics' curved shape; holding its tip at the curved shape's end
+    point (the chord, L - chord = 0.06-3 m shorter than L) would compress it axially by that amount (0.1-1 MN
+    forces). The difference to the statics end point is L - chord + stretch (documented in scenarios/schema.md).
+    (A force-controlled beam equilibrium under the CD's loads, ``ModalBeamCable.static_equilibrium(...,
+    tip_force_ecef_N)``, did not converge for these loads.)"""
+    from iac_core.cable.base import cable_frame
+    r_att, v_att, c_ce = cable_frame(params, ac_end)
+    t_mean = 0.5 * (eq.tension_aircraft_N + eq.tension_device_N)
+    length = params.length_m * (1.0 + t_mean / params.ea_N)
+    return np.concatenate((r_att + length * c_ce[0], x_cd[3:]))
+
+
+def _initialize_cable(cab, ends, env, mode, eq):
+    import inspect
+    kw = {}
+    if mode == 'equilibrium' and 'equilibrium' in inspect.signature(cab.initialize).parameters:
+        kw['equilibrium'] = eq
+    cab.initialize(ends, env, mode=mode, **kw)
 
 
 def build(scenario):
@@ -360,9 +384,16 @@ def build(scenario):
                                      PrescribedMotion(x0) if v.type == 'prescribed' else None)
     out = BuiltScenario(scenario, env, built)
     if scenario.cable is not None:
-        cab, params, eq, x_cd = _init_cable(scenario, built, scenario.cable, env)
+        cab, params, eq, x_cd, ends = _init_cable(scenario, built, scenario.cable, env)
         built[scenario.cable.link[1]].x0 = x_cd
         out.cable, out.cable_params, out.cable_link, out.equilibrium = cab, params, scenario.cable.link, eq
+        out.ends0 = ends
+        try:
+            _, ef = cab.derivative(0.0, cab.get_state(), ends, env)
+        except IacError as e:
+            raise _err(scenario, 'cable', f'initial end forces of the {scenario.cable.model} cable: {e}') from None
+        out.initial_forces = {scenario.cable.link[0]: np.asarray(ef.force_on_aircraft_ecef_N, dtype=float),
+                              scenario.cable.link[1]: np.asarray(ef.force_on_device_ecef_N, dtype=float)}
     for b in built.values():
         if b.x0 is None:     # pragma: no cover - the loader guarantees a placement
             raise _err(scenario, f'vehicles.{b.name}.initial', 'missing')
@@ -412,3 +443,44 @@ def command_table(b):
 
 def _run_reference(b, runner_cls, **kw):   # adapted to the MonolithicRunner API once it exists
     raise NotImplementedError('iac_core.monolithic.MonolithicRunner API not known yet')
+
+
+# --------------------------------------------------------------------------------------------- node graph
+VEHICLE_MODULES = {'lv': 'iac_vehicle_nodes.lv_node', 'ac': 'iac_vehicle_nodes.ac_node',
+                   'cd': 'iac_vehicle_nodes.cd_node', 'prescribed': 'iac_vehicle_nodes.prescribed_node'}
+ENV_MODULE = 'iac_env_node.env_node'
+CABLE_MODULE = 'iac_cable_node.cable_node'
+SENSOR_MODULE = 'iac_vehicle_nodes.distance_sensor'
+GUIDANCE_MODULE = 'iac_sim.guidance'
+
+
+def node_specs(scenario, scenario_path):
+    """The participants of a scenario's run as ``iac_sim.lockstep.NodeSpec`` (without clock master and recorder).
+
+    Node names: the vehicle names, ``env``, ``cable``, the sensor names, the guidance names (unique: the loader
+    checks). Every node gets ``scenario_file`` = the resolved scenario YAML (run_sim writes it, overrides applied)
+    and its selector (``vehicle`` / ``sensor`` / ``guidance``). A free-running guidance has role 'free' (it is not
+    awaited by the clock master)."""
+    from iac_sim import topics as T
+    from iac_sim.lockstep import NodeSpec, TopicSpec
+    sf = str(scenario_path)
+    specs = [NodeSpec('env', ENV_MODULE, {'scenario_file': sf},
+                      [TopicSpec(T.ENV_SAMPLE, 'iac_interfaces/msg/EnvSample')])]
+    for v in scenario.vehicles:
+        specs.append(NodeSpec(v.name, VEHICLE_MODULES[v.type], {'scenario_file': sf, 'vehicle': v.name},
+                              [TopicSpec(T.state_topic(v.name), 'iac_interfaces/msg/VehicleState'),
+                               TopicSpec(f'/{v.name}/status', 'diagnostic_msgs/msg/DiagnosticArray', per_step=False)]))
+    if scenario.cable is not None:
+        specs.append(NodeSpec('cable', CABLE_MODULE, {'scenario_file': sf},
+                              [TopicSpec(T.env_request_topic('cable'), 'iac_interfaces/msg/EnvRequest'),
+                               TopicSpec(T.cable_force_topic('cable'), 'iac_interfaces/msg/InterfaceForce'),
+                               TopicSpec(T.cable_state_topic('cable'), 'iac_interfaces/msg/CableState')]))
+    for s in scenario.sensors:
+        specs.append(NodeSpec(s.name, SENSOR_MODULE, {'scenario_file': sf, 'sensor': s.name},
+                              [TopicSpec(s.topic, 'iac_interfaces/msg/RelativeDistance')]))
+    for g in scenario.guidance:
+        specs.append(NodeSpec(g.name, GUIDANCE_MODULE, {'scenario_file': sf, 'guidance': g.name},
+                              [TopicSpec(T.command_topic(v), 'iac_interfaces/msg/VehicleCommand',
+                                         per_step=(g.mode == 'lockstep')) for v in g.controls],
+                              role='participant' if g.mode == 'lockstep' else 'free'))
+    return specs

@@ -22,14 +22,13 @@ import time
 from collections import Counter
 
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
 from iac_core.errors import ConfigError
 from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTick
 
 from . import topics as T
-from .lockstep import GOODBYE_STEP, NS_PER_S, Agent, participant_main, time_msg
+from .lockstep import GOODBYE_STEP, NS_PER_S, Agent, as_msg, participant_main, time_msg
 
 EXIT_CODES = {RunStatus.DONE: 0, RunStatus.FAILED: 1, RunStatus.STOPPED: 2}
 STATE_NAMES = {RunStatus.WAITING: 'waiting', RunStatus.RUNNING: 'running', RunStatus.DONE: 'done',
@@ -55,7 +54,7 @@ class ClockMaster(Agent):
                                       lo=0, hi=10**12)
         self.step_timeout_s = self.declare('step_timeout_s', 10.0, 'silence that fails the run [s]', lo=0.01)
         self.startup_timeout_s = self.declare('startup_timeout_s', 60.0, 'registration timeout [s]', lo=0.1)
-        self.linger_s = self.declare('linger_s', 3.0, 'max wait for goodbyes after the end [s]', lo=0.0)
+        self.linger_s = self.declare('linger_s', 2.0, 'max wait for goodbyes after the end [s]', lo=0.0)
         self.status_file = self.declare('status_file', '', 'JSON file with the final/progress status')
         self.progress_period_s = self.declare('progress_period_s', 0.5, 'status_file update period [s]', lo=0.05)
 
@@ -75,18 +74,16 @@ class ClockMaster(Agent):
 
         self._raw_subscription(T.REGISTER, Register, self._on_register, T.QOS_CONTROL)
         self._raw_subscription(T.ACK, StepAck, self._on_ack, T.QOS_CONTROL)
-        self._clock_pub = n.create_publisher(Clock, T.CLOCK, T.QOS_CLOCK)
-        self._tick_pub = n.create_publisher(StepTick, T.TICK, T.QOS_CONTROL)
-        self._reg_ack_pub = n.create_publisher(RegisterAck, T.REGISTER_ACK, T.QOS_CONTROL)
-        self._status_pub = n.create_publisher(RunStatus, T.STATUS, T.QOS_LATCHED)
-        self._clock_msg = Clock()
-        self._tick_msg = StepTick(dt_ns=self.dt_ns, last_step=self.last_step)
+        self._clock_pub = self._publisher(Clock, T.CLOCK, T.QOS_CLOCK)
+        self._tick_pub = self._publisher(StepTick, T.TICK, T.QOS_CONTROL)
+        self._reg_ack_pub = self._publisher(RegisterAck, T.REGISTER_ACK, T.QOS_CONTROL)
+        self._status_pub = self._publisher(RunStatus, T.STATUS, T.QOS_LATCHED)
         self._publish_status()
 
     # -- registration -----------------------------------------------------------------------------------
     def _own_entry(self):
         return (
-            [T.REGISTER, T.ACK],
+            [s.topic for s in self._subs],
             [s.sub.get_publisher_count() for s in self._subs],
             [T.CLOCK, T.TICK, T.REGISTER_ACK, T.STATUS],
             [p.get_subscription_count() for p in (self._clock_pub, self._tick_pub, self._reg_ack_pub,
@@ -116,7 +113,7 @@ class ClockMaster(Agent):
         return problems
 
     def _on_register(self, buf):
-        reg = deserialize_message(buf, Register)
+        reg = as_msg(buf, Register)
         p = reg.participant
         ack = RegisterAck(participant=p, nonce=reg.nonce, dt_ns=self.dt_ns, last_step=self.last_step)
         if p not in self.expected:
@@ -152,14 +149,11 @@ class ClockMaster(Agent):
         t_ns = k * self.dt_ns
         self._t_tick = time.monotonic()
         stamp = time_msg(t_ns)
-        self._clock_msg.clock = stamp
-        self._clock_pub.publish(self._clock_msg)
-        m = self._tick_msg
-        m.stamp, m.step, m.t_ns = stamp, k, t_ns
-        self._tick_pub.publish(m)
+        self._clock_pub.publish(Clock(clock=stamp))
+        self._tick_pub.publish(StepTick(stamp=stamp, step=k, t_ns=t_ns, dt_ns=self.dt_ns, last_step=self.last_step))
 
     def _on_ack(self, buf):
-        ack = deserialize_message(buf, StepAck)
+        ack = as_msg(buf, StepAck)
         if ack.step == GOODBYE_STEP:
             self.goodbyes.add(ack.participant)
             return

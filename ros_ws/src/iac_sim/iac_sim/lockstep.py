@@ -18,20 +18,23 @@ Determinism: every data message's first field is a Header (or Time) stamped t_k;
 k only from messages stamped t_k (plus its own state), so its outputs do not depend on arrival order,
 timing or process layout.
 """
+import array
 import os
 import random
 import signal
 import struct
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
+import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 
@@ -47,8 +50,8 @@ GOODBYE_STEP = 2**63           # StepAck.step of a participant's last message ("
 _STAMP_LE = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
 
-__all__ = ['NS_PER_S', 'GOODBYE_STEP', 'stamp_ns', 'time_msg', 'header', 'Agent', 'Participant', 'Runner', 'NodeSpec',
-           'TopicSpec', 'participant_main', 'run_agents', 'parameters_from_dict', 'ParticipantFailed']
+__all__ = ['NS_PER_S', 'GOODBYE_STEP', 'stamp_ns', 'stamp_of', 'f64_array', 'as_msg', 'Output', 'time_msg', 'header', 'Agent', 'Participant', 'Runner', 'NodeSpec',
+           'TopicSpec', 'participant_main', 'run_agents', 'parameters_from_dict', 'params_file_dict', 'ParticipantFailed']
 
 
 class ParticipantFailed(StateError):
@@ -62,6 +65,14 @@ def stamp_ns(buf):
     """
     sec, nsec = (_STAMP_LE if buf[1] & 1 else _STAMP_BE).unpack_from(buf, 4)
     return sec * NS_PER_S + nsec
+
+
+def f64_array(values):
+    """array.array('d') of a numpy array / sequence, for float64[] message fields.
+
+    Measured here: an EnvSample of 24 points built from numpy arrays costs ~285 us to construct and ~78 us to
+    serialize; from f64_array(...) ~55 us and ~29 us (rclpy's setters convert numpy arrays element-wise)."""
+    return array.array('d', np.ascontiguousarray(values, dtype=np.float64).reshape(-1).tobytes())
 
 
 def time_msg(t_ns):
@@ -95,9 +106,15 @@ def parameters_from_dict(params):
         if isinstance(v, tuple):
             v = list(v)
         if isinstance(v, list) and not v:
-            raise ConfigError(f'parameter {k}: an empty list has no ROS parameter type; omit it or give a value')
+            continue    # an empty list has no ROS type: left unset (declare_list() reads it as [])
         out.append(Parameter(k, value=v))
     return out
+
+
+def params_file_dict(params):
+    """The --params-file content for a node: {'/**': {'ros__parameters': flattened params without empty lists}}."""
+    flat = {k: (list(v) if isinstance(v, tuple) else v) for k, v in _flatten(dict(params or {})).items()}
+    return {'/**': {'ros__parameters': {k: v for k, v in flat.items() if not (isinstance(v, list) and not v)}}}
 
 
 @dataclass(frozen=True)
@@ -124,12 +141,64 @@ class NodeSpec:
 
 
 class _Sub:
-    __slots__ = ('sub', 'handler', 'msg_type')
+    """A raw subscription (or, in a composed process, a local sink) with its handler(item).
 
-    def __init__(self, sub, handler):
+    item is the CDR bytes (from DDS, or serialized once for a raw local sink) or the message object itself
+    (local delivery to a decoding consumer)."""
+    __slots__ = ('sub', 'handler', 'msg_type', 'topic', 'raw', 'agent')
+
+    def __init__(self, sub, handler, topic, msg_type, raw, agent):
         self.sub = sub
         self.handler = handler
-        self.msg_type = sub.msg_type
+        self.msg_type = msg_type
+        self.topic = topic
+        self.raw = raw
+        self.agent = agent
+
+
+class Output:
+    """A publisher. In a composed process (single mode) the Runner wires it to the local decoding
+    subscribers of its topic: publish() then queues the message object for them and uses DDS only when a
+    DDS subscriber is matched (raw subscribers such as the recorder, and subscribers in other processes).
+
+    Raw subscribers always get their bytes from DDS, never from ``serialize_message``: rclpy's serializer
+    leaves the CDR padding bytes uninitialized (heap garbage) and omits the trailing alignment padding, so its
+    bytes differ from what a DDS subscriber receives; one byte producer keeps the recorded payloads identical
+    in every process layout. Do not mutate a message after publishing it, and treat received messages as
+    read-only (local consumers share one object)."""
+    __slots__ = ('pub', 'topic', 'msg_type', 'local', 'queue')
+
+    def __init__(self, pub, topic, msg_type):
+        self.pub, self.topic, self.msg_type = pub, topic, msg_type
+        self.local = []
+        self.queue = None
+
+    def publish(self, msg):
+        if self.local:
+            q = self.queue
+            for sink in self.local:
+                q.append((sink, msg))
+            if not self.pub.get_subscription_count():
+                return
+        self.pub.publish(msg)
+
+    def get_subscription_count(self):
+        return self.pub.get_subscription_count()
+
+
+def as_msg(item, msg_type):
+    """The message object of a handler item (bytes are deserialized)."""
+    if isinstance(item, (bytes, bytearray, memoryview)):
+        return deserialize_message(item, msg_type)
+    return item
+
+
+def stamp_of(item):
+    """Sim time [ns] of a handler item: its Header / Time stamp (first field)."""
+    if isinstance(item, (bytes, bytearray, memoryview)):
+        return stamp_ns(item)
+    st = item.header.stamp if hasattr(item, 'header') else (item.stamp if hasattr(item, 'stamp') else item.clock)
+    return st.sec * NS_PER_S + st.nanosec
 
 
 class Agent:
@@ -141,7 +210,9 @@ class Agent:
                          enable_rosout=False)
         self.name = self.node.get_name()
         self.context = self.node.context
-        self._subs = []
+        self._subs = []            # DDS subscriptions
+        self._local_subs = []      # subscriptions served in-process (wired by the Runner)
+        self._all_outputs = []
         self._services = []
         self.done = False
         self.exit_code = 0
@@ -149,10 +220,16 @@ class Agent:
         self.stats = {}
 
     # -- endpoints ------------------------------------------------------------------------------------------
-    def _raw_subscription(self, topic, msg_type, handler, qos):
+    def _raw_subscription(self, topic, msg_type, handler, qos, raw=False):
+        """handler(item): item = CDR bytes or (local delivery, raw=False) the message object."""
         sub = self.node.create_subscription(msg_type, topic, _noop, qos, raw=True)
-        self._subs.append(_Sub(sub, handler))
+        self._subs.append(_Sub(sub, handler, topic, msg_type, raw, self))
         return sub
+
+    def _publisher(self, msg_type, topic, qos):
+        out = Output(self.node.create_publisher(msg_type, topic, qos), topic, msg_type)
+        self._all_outputs.append(out)
+        return out
 
     def add_service(self, srv_type, name, handler):
         """A service served by the runner's wait set: handler(request) -> response."""
@@ -179,6 +256,15 @@ class Agent:
         if lo is not None and value < lo or hi is not None and value > hi:
             raise ConfigError(f'{self.name}: parameter {name} = {value!r} outside [{lo}, {hi}]')
         return value
+
+    def declare_list(self, name, ptype, description=''):
+        """Declare an array parameter by type (rclpy.parameter.Parameter.Type.STRING_ARRAY, ...); unset -> []."""
+        from rcl_interfaces.msg import ParameterDescriptor
+        self.node.declare_parameter(name, ptype, ParameterDescriptor(description=description, read_only=True))
+        try:
+            return list(self.node.get_parameter(name).value or [])
+        except Exception:  # noqa: BLE001 -- declared without a value
+            return []
 
     # -- hooks for the runner ---------------------------------------------------------------------------
     def poll(self, now):
@@ -220,8 +306,8 @@ class _Input:
         self.latest_obj = None
         self.sub = None
 
-    def decode(self, buf):
-        return buf if self.raw else deserialize_message(buf, self.msg_type)
+    def decode(self, item):
+        return item if self.raw else as_msg(item, self.msg_type)
 
 
 class Participant(Agent):
@@ -234,6 +320,7 @@ class Participant(Agent):
         self.dt_ns = None
         self.last_step = None
         self.started = False
+        self.ack_enabled = True  # False: process steps but never acknowledge (tests of the master's timeout)
         self._ready = False
         self._inputs = []
         self._outputs = {}       # topic -> publisher
@@ -242,13 +329,11 @@ class Participant(Agent):
         self._next_register = 0.0
         self._t_first_tick = None
         self._cpu_first_tick = None
-        self._ack_msg = StepAck(participant=self.name)
         self._raw_subscription(T.TICK, StepTick, self._on_tick_bytes, T.QOS_CONTROL)
         self._raw_subscription(T.REGISTER_ACK, RegisterAck, self._on_register_ack_bytes, T.QOS_CONTROL)
         self._raw_subscription(T.STATUS, RunStatus, self._on_status_bytes, T.QOS_LATCHED)
-        self._ack_pub = self.node.create_publisher(StepAck, T.ACK, T.QOS_CONTROL)
-        self._register_pub = self.node.create_publisher(Register, T.REGISTER, T.QOS_CONTROL)
-        self._control_inputs = [T.TICK, T.REGISTER_ACK, T.STATUS]
+        self._ack_pub = self._publisher(StepAck, T.ACK, T.QOS_CONTROL)
+        self._register_pub = self._publisher(Register, T.REGISTER, T.QOS_CONTROL)
         self._control_outputs = {T.ACK: self._ack_pub, T.REGISTER: self._register_pub}
 
     # -- declaration API --------------------------------------------------------------------------------
@@ -260,15 +345,15 @@ class Participant(Agent):
             raise StateError(f'{self.name}: add_input({topic!r}) after the run started')
         inp = _Input(topic, msg_type, key or topic, gated, raw)
         inp.sub = self._raw_subscription(topic, msg_type, lambda b, i=inp: self._on_input_bytes(i, b),
-                                         qos or T.QOS_STEP)
+                                         qos or T.QOS_STEP, raw=raw)
         self._inputs.append(inp)
         return inp.key
 
     def add_output(self, topic, msg_type, qos=None):
-        """Create the publisher of an output topic; returns the rclpy Publisher (``.publish(msg)``)."""
+        """Create the publisher of an output topic; returns an :class:`Output` (``.publish(msg)``)."""
         if topic in self._outputs:
             raise ConfigError(f'{self.name}: output {topic} declared twice')
-        pub = self.node.create_publisher(msg_type, topic, qos or T.QOS_STEP)
+        pub = self._publisher(msg_type, topic, qos or T.QOS_STEP)
         self._outputs[topic] = pub
         return pub
 
@@ -291,7 +376,7 @@ class Participant(Agent):
 
     # -- internals --------------------------------------------------------------------------------------
     def _endpoint_counts(self):
-        ins = self._control_inputs + [i.topic for i in self._inputs]
+        ins = [s.topic for s in self._subs]
         in_counts = [s.sub.get_publisher_count() for s in self._subs]
         outs = list(self._control_outputs) + list(self._outputs)
         pubs = list(self._control_outputs.values()) + list(self._outputs.values())
@@ -315,7 +400,7 @@ class Participant(Agent):
             self.on_start(self.dt_ns, self.last_step)
 
     def _on_register_ack_bytes(self, buf):
-        msg = deserialize_message(buf, RegisterAck)
+        msg = as_msg(buf, RegisterAck)
         if msg.participant != self.name or msg.nonce != self.nonce:
             return
         if not msg.accepted:
@@ -325,7 +410,7 @@ class Participant(Agent):
             self._start(msg.dt_ns, msg.last_step)
 
     def _on_status_bytes(self, buf):
-        msg = deserialize_message(buf, RunStatus)
+        msg = as_msg(buf, RunStatus)
         if msg.state in (RunStatus.DONE, RunStatus.FAILED, RunStatus.STOPPED):
             self._finish_run(msg.state, msg.message)
 
@@ -347,7 +432,7 @@ class Participant(Agent):
     def _on_tick_bytes(self, buf):
         if self.done:
             return
-        tick = deserialize_message(buf, StepTick)
+        tick = as_msg(buf, StepTick)
         k = tick.step
         if k <= self._last_done or (self._current is not None and self._current[0] == k):
             return  # duplicate
@@ -367,7 +452,7 @@ class Participant(Agent):
             inp.latest = buf
             inp.latest_obj = None
             return
-        t = stamp_ns(buf)
+        t = stamp_of(buf)
         if t in inp.buffer:
             raise ParticipantFailed(f'{self.name}: two messages on {inp.topic} stamped {t} ns '
                                     '(a gated input carries exactly one message per step)')
@@ -393,10 +478,8 @@ class Participant(Agent):
         self._guard(self.on_step, k, t, inputs)
         self._current = None
         self._last_done = k
-        ack = self._ack_msg
-        ack.stamp = time_msg(t)
-        ack.step = k
-        self._ack_pub.publish(ack)
+        if self.ack_enabled:
+            self._ack_pub.publish(StepAck(stamp=time_msg(t), step=k, participant=self.name))
         if self.is_last_step(k):
             self.stats = {'steps': k + 1, 'wall_s': time.perf_counter() - self._t_first_tick,
                           'cpu_s': time.process_time() - self._cpu_first_tick}
@@ -412,15 +495,48 @@ class Participant(Agent):
 
 
 class Runner:
-    """Drives agents with one reused raw wait set (one process). ``run()`` returns when every agent is done."""
+    """Drives agents with one reused raw wait set (one process). ``run()`` returns when every agent is done.
 
-    def __init__(self, agents, context=None):
+    Agents composed in one process exchange messages in-process: every decoding subscription whose topic is
+    published by an agent of this runner is removed from DDS and served from a FIFO queue (no serialization,
+    no DDS round trip, no re-entrancy: a publish only queues). Raw subscriptions (the recorder) and topics
+    without a local publisher (all of them in processes mode) go through DDS."""
+
+    def __init__(self, agents, context=None, local_delivery=True):
         self.agents = list(agents)
         if not self.agents:
             raise ConfigError('Runner needs at least one agent')
         self.context = context or self.agents[0].context
         self.stop_reason = None
+        self.queue = deque()
+        # Started by run_sim: stop when it disappears (no orphans even if run_sim is SIGKILLed).
+        self._parent_pid = int(os.environ.get('IAC_PARENT_PID', '0') or 0)
+        if local_delivery and len(self.agents) > 1:
+            self._wire_local()
         self._build()
+
+    def _wire_local(self):
+        outs = {}
+        for a in self.agents:
+            for o in a._all_outputs:
+                outs.setdefault(o.topic, []).append(o)
+        for a in self.agents:
+            keep = []
+            for s in a._subs:
+                producers = outs.get(s.topic)
+                if not producers or s.raw:   # raw subscribers stay on DDS (see Output)
+                    keep.append(s)
+                    continue
+                for o in producers:
+                    if o.msg_type is not s.msg_type:
+                        raise ConfigError(f'topic {s.topic}: {a.name} subscribes {s.msg_type.__name__} but a '
+                                          f'local publisher has {o.msg_type.__name__}')
+                    o.local.append(s)
+                    o.queue = self.queue
+                a.node.destroy_subscription(s.sub)
+                s.sub = None
+                a._local_subs.append(s)
+            a._subs = keep
 
     def _build(self):
         self._subs = [s for a in self.agents for s in a._subs]
@@ -436,11 +552,16 @@ class Runner:
 
     def run(self):
         ws = self._ws
+        queue = self.queue
         handles = [s.sub.handle for s in self._subs]
         srv_handles = [srv.handle for srv, _ in self._srvs]
         by_ptr, srv_by_ptr = self._by_ptr, self._srv_by_ptr
         next_poll = 0.0
         while True:
+            while queue:
+                sink, item = queue.popleft()
+                if not sink.agent.done:
+                    sink.handler(item)
             live = [a for a in self.agents if not a.done]
             if not live:
                 return
@@ -450,17 +571,24 @@ class Runner:
                 continue
             now = time.monotonic()
             if now >= next_poll:
+                if self._parent_pid and os.getppid() != self._parent_pid:
+                    self.request_stop(f'parent process {self._parent_pid} exited')
                 nxt = now + _HOUSEKEEPING_S
                 for a in live:
                     d = a.poll(now)
                     if d is not None and d < nxt:
                         nxt = d
                 next_poll = nxt
+                if queue:
+                    continue
                 if all(a.done for a in self.agents):
                     return
             if sum(len(a._subs) for a in self.agents) != self._nsubs:
                 self._build()
                 return self.run()
+            if not handles and not srv_handles:
+                time.sleep(max(0.0, min(next_poll - time.monotonic(), _HOUSEKEEPING_S)))
+                continue
             ws.clear_entities()
             for h in handles:
                 ws.add_subscription(h)
@@ -536,6 +664,12 @@ def participant_main(factory, argv=None):
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     agent = None
+    prof_dir = os.environ.get('IAC_PROFILE_DIR')   # developer aid: cProfile each process into this directory
+    prof = None
+    if prof_dir:
+        import cProfile
+        prof = cProfile.Profile()
+        prof.enable()
     try:
         agent = factory()
         return run_agents([agent])
@@ -547,6 +681,10 @@ def participant_main(factory, argv=None):
         print(f'error: {msg}', file=sys.stderr, flush=True)
         return 1
     finally:
+        if prof is not None:
+            prof.disable()
+            os.makedirs(prof_dir, exist_ok=True)
+            prof.dump_stats(os.path.join(prof_dir, f'{agent.name if agent else os.getpid()}.prof'))
         if agent is not None:
             agent.destroy()
         try:

@@ -72,9 +72,9 @@ _CABLE_PARAMS = {
 }
 # Model-specific options passed to iac_core.cable.make_cable: name -> (kind, lower, upper)
 _CABLE_OPTIONS = {
-    'modal_beam': {'order': ('int', 1, 2), 'n_modes': ('int', 1, 4), 'n_points': ('int', 2, 200)},
+    'modal_beam': {'order': ('choice', 'first', 'second'), 'n_modes': ('int', 1, 4), 'n_points': ('odd', 3, 201)},
     'lumped_mass': {'n_segments': ('int', 1, 200)},
-    'rigid': {'n_points': ('int', 2, 200)},
+    'rigid': {'n_points': ('int', 2, 201)},
 }
 # Vehicle overrides passed to iac_core.vehicles.load_vehicle (see builder): name -> (lower, lower incl., upper, unit)
 _VEHICLE_OVERRIDES = {
@@ -592,12 +592,25 @@ def _cable(V, d, path, vehicles_raw):
     for k, x in params.items():
         lo, lo_incl, hi, unit = _CABLE_PARAMS[k]
         p_out[k] = V.number(x, _join(path, f'params.{k}'), lo, hi, lo_incl=lo_incl, unit=unit)
-    allowed = _CABLE_OPTIONS[model]
-    opts = V.mapping(d.get('options') or {}, _join(path, 'options'), set(allowed))
+    # options per model name, so that --set cable.model=... switches models without editing the options
+    all_opts = V.mapping(d.get('options') or {}, _join(path, 'options'), set(CABLE_MODELS))
     o_out = {}
-    for k, x in opts.items():
-        _, lo, hi = allowed[k]
-        o_out[k] = V.integer(x, _join(path, f'options.{k}'), lo, hi)
+    for mname, opts in all_opts.items():
+        allowed = _CABLE_OPTIONS[mname]
+        mp = _join(path, f'options.{mname}')
+        V.mapping(opts if opts is not None else {}, mp, set(allowed))
+        out = {}
+        for k, x in (opts or {}).items():
+            kind, *spec = allowed[k]
+            if kind == 'choice':
+                out[k] = V.choice(x, _join(mp, k), spec)
+            else:
+                out[k] = V.integer(x, _join(mp, k), *spec)
+                if kind == 'odd' and out[k] % 2 == 0:
+                    raise V.err(_join(mp, k), f'must be an odd integer in [{spec[0]}, {spec[1]}] '
+                                              f'(Simpson rule), got {x!r}')
+        if mname == model:
+            o_out = out
     off = V.vec3(d.get('attachment_offset_body_m', [0.0, 0.0, 0.0]), _join(path, 'attachment_offset_body_m'), 'm',
                  -100.0, 100.0)
     phi = None
@@ -639,7 +652,7 @@ def _validate(raw, source, base_dir):
                                 f'got {_show(vraw)}')
     for k in vraw:
         V.name(k, f'vehicles.{k!s}')
-        if k in ('cable', 'env', 'sensors', 'clock', 'sim'):
+        if k in ('cable', 'env', 'sensors', 'clock', 'sim', 'clock_master', 'recorder'):
             raise V.err(f'vehicles.{k}', f'{k!r} is a reserved name (a topic namespace of the simulation)')
     cable = None
     if raw.get('cable') is not None:
@@ -690,6 +703,14 @@ def _validate(raw, source, base_dir):
             else:
                 raise V.err(_join(p, f'parameters.{pk}'), f'must be a number, string or bool, got {_show(pv)}')
         guidance.append(GuidanceSpec(k, plugin, mode, tuple(c), FrozenMap(dict(params))))
+    names = {'env': 'reserved', 'cable': 'reserved', 'clock_master': 'reserved', 'recorder': 'reserved'}
+    for kind, items in (('vehicles', [v.name for v in vehicles]), ('sensors', [s.name for s in sensors]),
+                        ('guidance', [g.name for g in guidance])):
+        for n in items:
+            if n in names:
+                raise V.err(f'{kind}.{n}', f'name {n!r} is already used by {names[n]} (every vehicle, sensor and '
+                                           'guidance is a node of the run and needs its own name)')
+            names[n] = kind
     rraw = raw.get('recording') or {}
     V.mapping(rraw, 'recording', {'storage', 'topics', 'markers'})
     topics = rraw.get('topics', 'all')

@@ -113,8 +113,11 @@ class LumpedMassCable(CableModel):
     name = 'lumped_mass'
 
     def __init__(self, params, n_segments=20, substep_safety=0.9, omega_ecef_radps=None, max_substeps=200000,
-                 drag_update='macro'):
+                 drag_update='macro', device_mass_kg=135.0):
         super().__init__(params)
+        if device_mass_kg is not None and not (np.isfinite(device_mass_kg) and device_mass_kg > 0.0):
+            raise ConfigError(f'cable.device_mass_kg must be a finite number > 0 or None, got {device_mass_kg!r}')
+        self.device_mass_kg = None if device_mass_kg is None else float(device_mass_kg)
         if drag_update not in ('macro', 'substep'):
             raise ConfigError(f"cable.drag_update must be 'macro' or 'substep', got {drag_update!r}")
         self.drag_update = drag_update
@@ -134,6 +137,8 @@ class LumpedMassCable(CableModel):
         self.omega_max_radps = 2.0 * math.sqrt(self.k_seg_Npm / self.m_node_kg)
         self.ba_N = zeta * self.l0_m * math.sqrt(self.k_seg_Npm * self.m_node_kg)   # BA [N s]
         self.c_seg_Nspm = self.ba_N / self.l0_m
+        if n == 1 and self.device_mass_kg is not None:   # the single segment against the CD mass
+            self.omega_max_radps = math.sqrt(self.k_seg_Npm / self.device_mass_kg)
         self.dt_max_s = substep_safety * 2.0 * (math.sqrt(1.0 + zeta**2) - zeta) / self.omega_max_radps
         self.max_substeps = int(max_substeps)
         self._omega_option = omega_ecef_radps
@@ -148,6 +153,7 @@ class LumpedMassCable(CableModel):
         self._r = None      # interior node positions (N-1, 3)
         self._v = None
         self._last_ends = None
+        self._held_env = None
 
     # ------------------------------------------------------------------ state
     @property
@@ -257,13 +263,14 @@ class LumpedMassCable(CableModel):
         r0, v0, rn, vn = self._end_kinematics(ends)
         r, v = self._all_nodes(r_int, v_int, r0, v0, rn, vn)
         g, rho, wind, omega = env_arrays(env, r, self._omega_option)
+        self._held_env = (g, rho, wind)
         f, *_ = self._loads(r, v, g, rho, wind, self._drag_env(rho, wind))
         a = self._interior_accel(f, v_int, omega)
         return np.concatenate((v_int.ravel(), a.ravel())), EndForces(f[0].copy(), np.zeros(3), f[-1].copy())
 
     def substeps_for(self, dt):
         """Number of internal sub-steps for a macro step dt."""
-        if self.n_segments == 1:
+        if self.n_segments == 1 and self.device_mass_kg is None:
             return 1
         return max(1, int(math.ceil(dt / self.dt_max_s - 1e-9)))
 
@@ -304,8 +311,9 @@ class LumpedMassCable(CableModel):
             c = np.zeros((3, 3))
         if drag is not None:
             q = 0.5 * self._diam * self.drag_length_m[-1] * rho_cd
-            c = c + _drag_jacobian_one(v_cd - wind_cd, e, q * self.params.cd_normal,
-                                       q * self.params.cd_tangential * np.pi)
+            kn, kt = q * self.params.cd_normal, q * self.params.cd_tangential * np.pi
+            c = c + _drag_jacobian_one(v_cd - wind_cd, e, kn, kt)
+            k = k + _drag_tangent_jacobian_one(v_cd - wind_cd, e, kn, kt) @ (np.eye(3) - ee) / max(l, 1e-12)
         return k, c
 
     def step(self, t, dt, ends, env):
@@ -326,7 +334,8 @@ class LumpedMassCable(CableModel):
         drag = self._drag_env(rho, wind)
         f_ac0, f_cd0, ten0, d_cd, l_cd, dv_cd = self._end_loads(x, g, rho, wind, drag)
         kmat, cmat = self._impedance_end(ten0[1], d_cd, l_cd, dv_cd, v[-1], rho[-1], wind[-1], drag)
-        if self.n_segments > 1:
+        pred = self.device_mass_kg is not None
+        if self.n_segments > 1 or pred:
             pa, pc = np.hstack((ra, va)), np.hstack((rc, vc))
             w_int = self.m_node_kg * g[1:-1]
             hold = None
@@ -345,6 +354,13 @@ class LumpedMassCable(CableModel):
             xi = x[1:-1]
             per_sub = drag is not None and hold is None
             ext = w_int if hold is None else hold
+            if pred:
+                # CD end node integrated inside the sub-steps (see class docstring): its acceleration is the
+                # CD's known acceleration plus the change of the last segment's pull over the CD mass.
+                h_m_cd = h / self.device_mass_kg
+                xn = x[-1]
+                fs_last0 = (ten0[1] / max(l_cd, 1e-12)) * d_cd
+                dv_n0 = h * ends.device.a_ecef_mps2 + h_m_cd * fs_last0
             for i in range(n_sub):
                 dx = x[1:] - x[:-1]
                 d = dx[:, :3]
@@ -361,10 +377,18 @@ class LumpedMassCable(CableModel):
                 xi[:, 3:] += hm * fi
                 xi[:, :3] += h * xi[:, 3:]
                 x[0] = pa[i + 1]
-                x[-1] = pc[i + 1]
+                if pred:
+                    xn[3:] += dv_n0 - h_m_cd * fs[-1]
+                    xn[:3] += h * xn[3:]
+                else:
+                    x[-1] = pc[i + 1]
         else:
             x[0, :3], x[0, 3:], x[-1, :3], x[-1, 3:] = ra[-1], va[-1], rc[-1], vc[-1]
-        f_ac1, f_cd1, ten_end, _, _, _ = self._end_loads(x, g, rho, wind, drag)
+        f_ac1, f_cd1, _, _, _, _ = self._end_loads(x, g, rho, wind, drag)
+        ten_end = (math.sqrt(f_ac1 @ f_ac1), math.sqrt(f_cd1 @ f_cd1))
+        self._held_env = (g, rho, wind)
+        if pred:   # carry the predicted force over to the reference (extrapolated) CD path, linearly
+            f_cd1 = f_cd1 + kmat @ (rc[-1] - x[-1, :3]) + cmat @ (vc[-1] - x[-1, 3:])
         if not (_finite(x) and _finite(f_cd1)):
             raise StateError('lumped_mass cable state became non-finite (non-finite inputs or a step too large '
                              'for the cable stiffness)')
@@ -392,16 +416,20 @@ class LumpedMassCable(CableModel):
         return np.vstack((r0, self._r, rn))
 
     def outputs(self, ends):
+        """CableOutputs for the current state and ``ends``; the end tensions are the magnitudes of the end
+        forces (the continuous cable's tension at its ends, to O(l0^2)), with the environment of the last
+        step / derivative call (weight and drag of the end half segments; none before the first call)."""
         self._require_state()
         ends = self._resolve_ends(ends)
         r0, v0, rn, vn = self._end_kinematics(ends)
-        r, v = self._all_nodes(self._r, self._v, r0, v0, rn, vn)
-        d = np.diff(r, axis=0)
-        l = np.sqrt(np.einsum('ij,ij->i', d, d))
-        ten = self.k_seg_Npm * (l - self.l0_m) + self.c_seg_Nspm * np.einsum('ij,ij->i', d, np.diff(v, axis=0)) \
-            / np.maximum(l, 1e-12)
-        ten = np.maximum(ten, 0.0) * (l > self.l0_m)
-        return self._outputs_arrays(r, v, ends, 0.0, ten[[0, -1]])
+        x = np.hstack(self._all_nodes(self._r, self._v, r0, v0, rn, vn))
+        if self._held_env is None:
+            g, rho, wind = np.zeros((x.shape[0], 3)), np.zeros(x.shape[0]), np.zeros((x.shape[0], 3))
+        else:
+            g, rho, wind = self._held_env
+        f_ac, f_cd, *_ = self._end_loads(x, g, rho, wind, self._drag_env(rho, wind))
+        return self._outputs_arrays(x[:, :3], x[:, 3:], ends, 0.0,
+                                    (math.sqrt(f_ac @ f_ac), math.sqrt(f_cd @ f_cd)))
 
     def _outputs_arrays(self, r, v, ends, tau, ten_ends):
         """CableOutputs from all nodes r, v (N+1, 3) with the cable frame of ``ends`` extrapolated by tau."""
@@ -430,3 +458,15 @@ def _drag_jacobian_one(v_rel, e, k_n, k_t):
     ee = np.outer(e, e)
     jac = -k_n * (vn * (np.eye(3) - ee) + (np.outer(vn_vec, vn_vec) / vn if vn > 0.0 else 0.0))
     return jac - 2.0 * k_t * abs(vt) * ee
+
+
+def _drag_tangent_jacobian_one(v_rel, e, k_n, k_t):
+    """dF/de (3, 3) of the drag of one piece at fixed v_rel, unit tangent e (s = v.e, v_n = v - s e):
+    dF_n/de = k_n (s v_n v_n^T / |v_n| + |v_n| (e v^T + s I)),  dF_t/de = -k_t |s| (2 e v^T + s I).
+    With de/dr_N = (I - e e^T) / l this is the drag's share of K at the CD end node."""
+    s = float(e @ v_rel)
+    vn_vec = v_rel - s * e
+    vn = float(np.sqrt(vn_vec @ vn_vec))
+    ev = np.outer(e, v_rel)
+    jac = k_n * ((s / vn) * np.outer(vn_vec, vn_vec) if vn > 0.0 else 0.0) + k_n * vn * (ev + s * np.eye(3))
+    return jac - k_t * abs(s) * (2.0 * ev + s * np.eye(3))

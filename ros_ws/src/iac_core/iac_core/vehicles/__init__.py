@@ -286,7 +286,6 @@ def fit_drag_polar(points, mach_nodes):
     multi = [m for m in machs if np.sum(pts[:, 1] == m) >= 2]
     if not multi:
         raise ConfigError('aero.fit_points need at least one Mach with >= 2 points to fit CD0 and k')
-    m_ref = multi[0]
     res = {}
     for m in multi:
         sel = pts[pts[:, 1] == m]
@@ -316,7 +315,6 @@ def fit_drag_polar(points, mach_nodes):
         out['CL_alpha_per_rad'].append(cla)
         out['CD0'].append(cd0)
         out['k_induced'].append(k)
-    del m_ref
     return {k: np.array(v) for k, v in out.items()}
 
 

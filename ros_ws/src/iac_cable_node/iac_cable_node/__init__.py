@@ -1,0 +1,1 @@
+"""Cable participant of the in-air-capturing simulation (README.md: parameters and topics)."""

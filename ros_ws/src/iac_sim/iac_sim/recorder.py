@@ -1,0 +1,183 @@
+"""The recorder participant: writes every topic of the run to a rosbag2 bag with rosbags.
+
+* Raw subscriptions: the CDR bytes are written as received (no decode/re-encode; only the trailing alignment
+  padding that Fast DDS omits for a reader in the same process is restored, see ``wire_form``); the bag time
+  of a message is its header stamp (the sim time t_k), so bags of two runs of a scenario are comparable.
+* Lock-stepped: every per-step topic is a gated input; step k is acknowledged only after all of step k's
+  messages are written -- the clock master cannot advance past an unrecorded step, nothing is lost.
+  Ungated topics (``/sim/status`` and topics declared ``per_step=0``) are written as they arrive.
+* Self-describing: every connection stores the full message definition (custom ``iac_interfaces`` types
+  registered in the typestore from their ``.msg`` text), so ``rosbags`` alone decodes the bag
+  (``rosbags.highlevel.AnyReader`` builds its types from the bag). The scenario YAML and the software version
+  go in as ``/sim/scenario`` and ``/sim/version`` (std_msgs/String at t = 0) and in the bag metadata
+  (``custom_data``: iac.scenario_name, iac.software_version, iac.mode).
+* Always finalized: on the run's final status (DONE / FAILED / STOPPED), on SIGINT/SIGTERM and when the
+  process fails, the writer is closed (MCAP summary / SQLite metadata written).
+
+Parameters: bag_path (string, must not exist), storage ('mcap' | 'sqlite3'), topics (string[] of
+``"<topic>|<pkg/msg/Type>|<per_step 0|1>"``), scenario_file, scenario_name, software_version, mode,
+record_clock (bool, default true: /clock as a per-step topic).
+"""
+import importlib
+import os
+from pathlib import Path
+
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosgraph_msgs.msg import Clock
+
+from iac_core.errors import ConfigError
+from iac_interfaces.msg import RunStatus
+
+from . import topics as T
+from .lockstep import Participant, participant_main, stamp_of
+
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+BAG_VERSION = 9   # rosbag2 format of Jazzy
+
+
+def interface_msg_dir():
+    """Directory of the installed iac_interfaces .msg files (ament share dir, else the source tree)."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        d = Path(get_package_share_directory('iac_interfaces')) / 'msg'
+        if d.is_dir():
+            return d
+    except Exception:  # noqa: BLE001 -- not installed through ament: use the source tree
+        pass
+    return Path(__file__).resolve().parents[2] / 'iac_interfaces' / 'msg'
+
+
+def make_typestore(msg_dir=None):
+    """A Jazzy typestore with every iac_interfaces message registered from its .msg text."""
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for f in sorted(Path(msg_dir or interface_msg_dir()).glob('*.msg')):
+        types.update(get_types_from_msg(f.read_text(), f'iac_interfaces/msg/{f.stem}'))
+    ts.register(types)
+    return ts
+
+
+def msg_class(type_name):
+    """rclpy message class of 'pkg/msg/Name'."""
+    try:
+        pkg, kind, name = type_name.split('/')
+        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError):
+        raise ConfigError(f'unknown message type {type_name!r} (expected pkg/msg/Name of an installed '
+                          'interface package)') from None
+
+
+def parse_topic_entry(entry):
+    """'<topic>|<type>|<per_step>' -> (topic, type, per_step)."""
+    parts = entry.split('|')
+    if len(parts) not in (2, 3) or not parts[0].startswith('/') or parts[1].count('/') != 2:
+        raise ConfigError(f'recorder topics entry {entry!r}: expected "<topic>|<pkg/msg/Type>|<per_step 0|1>"')
+    per_step = parts[2].strip() not in ('0', 'false', 'False') if len(parts) == 3 else True
+    return parts[0], parts[1], per_step
+
+
+def topic_entry(topic, type_name, per_step=True):
+    return f'{topic}|{type_name}|{int(bool(per_step))}'
+
+
+def wire_form(buf):
+    """The CDR bytes as a DDS subscriber in another process receives them: padded with zeros to a multiple of 4.
+
+    Fast DDS delivers payloads between processes padded to 4 bytes (RTPS submessage alignment) but hands
+    payloads to a reader in the same process unpadded (e.g. VehicleState: 480 vs 478 bytes). Decoders ignore
+    the padding; padding every record the same way keeps bags of every process layout byte-identical."""
+    r = len(buf) % 4
+    return bytes(buf) + b'\0' * (4 - r) if r else buf
+
+
+class Recorder(Participant):
+    _open = False
+
+    def __init__(self, name='recorder', **kw):
+        super().__init__(name, **kw)
+        self.bag_path = self.declare('bag_path', '', 'output bag directory (must not exist)')
+        storage = self.declare('storage', 'mcap', 'mcap | sqlite3')
+        self.node.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
+        try:
+            entries = list(self.node.get_parameter('topics').value or [])
+        except Exception:  # noqa: BLE001 -- unset
+            entries = []
+        scenario_file = self.declare('scenario_file', '', 'scenario YAML written into the bag')
+        scenario_name = self.declare('scenario_name', '', 'scenario name (bag metadata)')
+        version = self.declare('software_version', '', 'software version (bag metadata and /sim/version)')
+        mode = self.declare('mode', '', 'run mode (bag metadata)')
+        record_clock = self.declare('record_clock', True, 'record /clock as a per-step topic')
+        if not self.bag_path:
+            raise ConfigError(f'{self.name}: parameter bag_path must be a directory path, got ""')
+        if storage not in STORAGES:
+            raise ConfigError(f'{self.name}: parameter storage must be one of {sorted(STORAGES)}, got {storage!r}')
+        if os.path.exists(self.bag_path):
+            raise ConfigError(f'{self.name}: bag_path {self.bag_path} exists already; choose a new directory')
+        specs = [parse_topic_entry(e) for e in entries]
+        if record_clock and T.CLOCK not in [s[0] for s in specs]:
+            specs.insert(0, (T.CLOCK, 'rosgraph_msgs/msg/Clock', True))
+        if len({s[0] for s in specs}) != len(specs):
+            raise ConfigError(f'{self.name}: a topic is listed twice in topics: {entries}')
+
+        self.typestore = make_typestore()
+        self.writer = Writer(self.bag_path, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+        self.writer.open()
+        self._open = True
+        self.n_written = 0
+        self._conns = {}
+        for topic, type_name, per_step in specs:
+            cls = Clock if type_name == 'rosgraph_msgs/msg/Clock' else msg_class(type_name)
+            self._conns[topic] = self.writer.add_connection(topic, type_name, typestore=self.typestore)
+            if per_step:
+                self.add_input(topic, cls, topic, raw=True)
+            else:
+                self._raw_subscription(topic, cls, lambda b, c=self._conns[topic]: self._write_now(c, b),
+                                       T.QOS_STEP, raw=True)
+        self._status_conn = self.writer.add_connection(T.STATUS, 'iac_interfaces/msg/RunStatus',
+                                                       typestore=self.typestore)
+        for key, value in (('iac.scenario_name', scenario_name), ('iac.software_version', version),
+                           ('iac.mode', mode)):
+            if value:
+                self.writer.set_custom_data(key, value)
+        string_t = self.typestore.types['std_msgs/msg/String']
+        text = Path(scenario_file).read_text() if scenario_file else ''
+        for topic, value in ((T.SCENARIO, text), (T.VERSION, version)):
+            conn = self.writer.add_connection(topic, 'std_msgs/msg/String', typestore=self.typestore)
+            self.writer.write(conn, 0, self.typestore.serialize_cdr(string_t(data=value), 'std_msgs/msg/String'))
+
+    def _write_now(self, conn, item):
+        if self._open:
+            data = bytes(item) if isinstance(item, (bytes, bytearray, memoryview)) else serialize_message(item)
+            self.writer.write(conn, stamp_of(item), wire_form(data))
+            self.n_written += 1
+
+    def on_step(self, k, t_ns, inputs):
+        write, conns = self.writer.write, self._conns
+        for topic, buf in inputs.items():
+            write(conns[topic], t_ns, wire_form(buf))
+        self.n_written += len(inputs)
+
+    def _on_status_bytes(self, buf):
+        self._write_now(self._status_conn, buf)
+        super()._on_status_bytes(buf)
+
+    def on_close(self):
+        if self._open:
+            self._open = False
+            self.writer.close()
+
+
+def make_participant(name=None, parameter_overrides=None, context=None, use_global_arguments=True):
+    return Recorder(name or 'recorder', context=context, parameter_overrides=parameter_overrides,
+                    use_global_arguments=use_global_arguments)
+
+
+def main(argv=None):
+    return participant_main(make_participant, argv)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

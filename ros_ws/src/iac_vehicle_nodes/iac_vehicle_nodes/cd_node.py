@@ -1,0 +1,22 @@
+"""Executable of the cd vehicle type: `python -m iac_vehicle_nodes.cd_node --ros-args -r __node:=<name>
+--params-file <file>` (parameters: scenario_file, vehicle, ground_alt_m; see vehicle_node.py and README.md)."""
+from iac_sim.lockstep import participant_main
+
+from .vehicle_node import VehicleNode
+
+
+class CdNode(VehicleNode):
+    vehicle_type = 'cd'
+
+
+def make_participant(name=None, parameter_overrides=None, context=None, use_global_arguments=True):
+    return CdNode(name or 'cd', context=context, parameter_overrides=parameter_overrides,
+                    use_global_arguments=use_global_arguments)
+
+
+def main(argv=None):
+    return participant_main(make_participant, argv)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

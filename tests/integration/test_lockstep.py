@@ -1,0 +1,125 @@
+"""The lock-step framework across real OS processes, on the physics-free skeleton (iac_sim.skeleton).
+
+Truths used: the protocol's own definition (docs/architecture.md, "Per-step sequence"): steps 0..K with
+t_k = k * dt_ns exactly, one message per data topic and step, stamped t_k; determinism (docs/architecture.md,
+"Determinism"): the recorded payloads are a function of the scenario only, so the processes layout and the
+single-process layout must record byte-identical payloads. The skeleton's payload at step 0 is closed form
+(positions 4.4e6 m + 1000 m * vehicle index), which pins what was recorded to what was computed.
+Each test run uses the ROS_DOMAIN_ID that tests/conftest.py chose; children inherit it.
+"""
+from pathlib import Path
+
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from iac_sim import skeleton
+from iac_sim.supervisor import Supervisor, make_plan
+
+DT_NS = 10_000_000
+LAST_STEP = 40
+PER_STEP_TOPICS = ('/clock', '/lv/state', '/ac/state', '/cd/state', '/env/sample', '/cable/env_request',
+                   '/cable/force', '/cable/state')
+# Topics whose payload carries wall-clock diagnostics (RunStatus.wall_time): excluded from byte comparisons.
+WALL_CLOCK_TOPICS = ('/sim/status',)
+
+
+def run(out, mode='processes', specs=None, last_step=LAST_STEP, record=True, **kw):
+    sup_kw = {k: kw.pop(k) for k in ('start_delays', 'omit') if k in kw}
+    plan = make_plan(skeleton.node_specs() if specs is None else specs, out_dir=out, dt_ns=DT_NS,
+                     last_step=last_step, record=record, mode=mode, version='test', **kw)
+    return Supervisor(plan, out, mode=mode, **sup_kw).run(install_signals=False)
+
+
+def raw_messages(bag):
+    """{topic: [(t_ns, bytes), ...]} read with rosbags."""
+    out = {}
+    with AnyReader([Path(bag)]) as r:
+        for c, t, raw in r.messages():
+            out.setdefault(c.topic, []).append((t, bytes(raw)))
+    return out
+
+
+@pytest.fixture(scope='module')
+def processes_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('processes')
+    return out, run(out)
+
+
+def test_skeleton_runs_across_processes_and_bag_decodes_with_rosbags_alone(processes_run):
+    out, res = processes_run
+    assert res['state'] == 'done', res['message']
+    assert res['exit_code'] == 0 and all(c == 0 for c in res['exit_codes'].values()), res['exit_codes']
+    assert len(res['exit_codes']) == 7           # clock master, lv, ac, cd, env, cable, recorder: 7 processes
+    pids = res['status']['pids']
+    assert len(set(pids.values())) == 6           # six registered participants, each its own process
+
+    # A typestore built from nothing but the definitions stored in the bag (no ROS, no iac_interfaces).
+    from rosbags.rosbag2 import Reader
+    with Reader(out / 'bag') as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert set(PER_STEP_TOPICS) <= set(conns)
+        ts = get_typestore(Stores.EMPTY)
+        types = {}
+        for c in conns.values():
+            assert c.msgdef.data, f'{c.topic}: no message definition stored'
+            types.update(get_types_from_msg(c.msgdef.data, c.msgtype))
+        ts.register(types)
+        seen = {t: [] for t in PER_STEP_TOPICS}
+        for c, t, raw in reader.messages():
+            msg = ts.deserialize_cdr(raw, c.msgtype)
+            if c.topic in seen:
+                stamp = msg.clock if c.topic == '/clock' else msg.header.stamp
+                assert stamp.sec * 1_000_000_000 + stamp.nanosec == t   # bag time = header stamp = sim time
+                seen[c.topic].append((t, msg))
+    for topic, msgs in seen.items():
+        # nothing lost: exactly one message per step 0..K, at t_k = k * dt
+        assert [t for t, _ in msgs] == [k * DT_NS for k in range(LAST_STEP + 1)], topic
+        if topic != '/clock':
+            assert [int(m.step) for _, m in msgs] == list(range(LAST_STEP + 1)), topic
+    lv0 = seen['/lv/state'][0][1]
+    cd0 = seen['/cd/state'][0][1]
+    assert lv0.position_ecef.x == 4.4e6 and cd0.position_ecef.x == 4.4e6 + 2000.0   # closed-form step 0
+    env = seen['/env/sample'][5][1]
+    assert list(env.requesters) == ['lv', 'ac', 'cd', 'cable'] and list(env.point_count) == [1, 1, 1, 21]
+
+
+def test_single_process_layout_records_identical_payloads(processes_run, tmp_path):
+    """Determinism: same scenario, other process layout (all nodes in one process, in-process delivery)."""
+    out_p, res_p = processes_run
+    res_s = run(tmp_path, mode='single')
+    assert res_s['state'] == 'done', res_s['message']
+    a, b = raw_messages(out_p / 'bag'), raw_messages(tmp_path / 'bag')
+    assert set(a) == set(b)
+    for topic in sorted(set(a) - set(WALL_CLOCK_TOPICS)):
+        assert len(a[topic]) == len(b[topic]), topic
+        assert a[topic] == b[topic], f'{topic}: payloads differ between processes and single mode'
+
+
+def test_handshake_tolerates_late_joiners(tmp_path):
+    """env starts first, the clock master 1 s later, lv 3 s after env: the run still completes all steps."""
+    specs = skeleton.node_specs(vehicles=('lv',), cable=None)
+    res = run(tmp_path, specs=specs, last_step=20, record=False, start_delays={'clock_master': 1.0, 'lv': 3.0})
+    assert res['state'] == 'done', res['message']
+    assert res['status']['steps_completed'] == 21
+
+
+def test_silent_participant_is_named(tmp_path):
+    specs = skeleton.node_specs(vehicles=('lv',), cable=None, vehicle_params={'lv': {'mute_at_step': 5}})
+    res = run(tmp_path, specs=specs, last_step=50, record=False, step_timeout_s=1.0)
+    assert res['state'] == 'failed' and res['exit_code'] != 0
+    assert res['message'] == 'step 5: no acknowledgement within 1 s from: lv'
+
+
+def test_participant_that_never_registers_is_named(tmp_path):
+    specs = skeleton.node_specs(vehicles=('lv',), cable=None)
+    res = run(tmp_path, specs=specs, last_step=5, record=False, startup_timeout_s=3.0, omit={'lv'})
+    assert res['state'] == 'failed'
+    assert 'start-up timeout after 3 s' in res['message'] and 'not registered: lv' in res['message']
+
+
+def test_participant_error_stops_the_run_and_names_it(tmp_path):
+    specs = skeleton.node_specs(vehicles=('lv',), cable=None, vehicle_params={'lv': {'fail_at_step': 3}})
+    res = run(tmp_path, specs=specs, last_step=50, record=False)
+    assert res['state'] == 'failed' and res['exit_code'] != 0
+    assert 'lv' in res['message'] and 'step 3' in res['message'] and 'injected failure' in res['message']

@@ -1,0 +1,300 @@
+"""Lumped-mass cable (MoorDyn-style, Hall & Goupee 2015) against closed forms and conservation laws
+(shared/reference/README.md sec. 3). The CD is always a separate point mass integrated with the returned
+force / impedance (tests/unit/cable_testing.py)."""
+import math
+
+import numpy as np
+import pytest
+
+from cable_testing import PointMassDevice, aircraft, flat_env, ned, run_coupled, to_ned
+from iac_core.cable import LumpedMassCable, towed_equilibrium
+from iac_core.cable.base import CableEnds, CableParams, DeviceEnd, cable_frame
+
+G0 = 9.80665
+
+# Reference README sec. 3, weightless towed cable: rho 0.311937, V 260, d 0.0164, Cd 1.2, Cdt 0, L 300 m,
+# device drag 5000 N, weight 1323.90 N -> CD 297.543 m behind, 35.292 m below, T = 5172.30 N.
+RHO_12KM, V_TOW, D_CABLE = 0.311937, 260.0, 0.0164
+DEVICE_DRAG_N, DEVICE_WEIGHT_N = 5000.0, 1323.90
+REF_BEHIND_M, REF_BELOW_M, REF_TENSION_N = 297.543, 35.292, 5172.30
+TOWED_TOL = 5e-3          # the issue's acceptance: within 0.5 % for N >= 20
+# Dynamic settle vs the static solver (same extensible physics): N = 20 lumps the drag at the nodes, which
+# moves the small sag (35 m from angles of 4-15 deg) by ~1e-3; the slowly decaying trail-angle mode leaves
+# ~1e-3 after 40 s, removed to first order by averaging over the last 10 s.
+SETTLE_VS_STATIC_TOL = 2e-3
+MU = 500.0 / 300.0
+WEIGHTLESS_PARAMS = CableParams(density_kgpm3=4.0 * MU / (math.pi * D_CABLE**2), cd_normal=1.2, cd_tangential=0.0,
+                                phi_rad=math.radians(6.76))
+
+
+def _towed_run(params, cable_g, device_weight_n, n_seg=20, t_end=40.0, dt=0.02, c_extra=150.0, t_avg=10.0):
+    """AC at rest in a uniform 260 m/s wind (= towing at 260 m/s), CD with a quadratic drag that is 5000 N at
+    260 m/s plus a weak test-only damper on its ground velocity (zero at equilibrium; ~critical for the slow
+    trail-angle mode) to shorten settling. Returns the CD offset (NED) and tensions averaged over the last
+    t_avg seconds, the last step result and the cable."""
+    wind = ned((-V_TOW, 0.0, 0.0))
+    env = flat_env(RHO_12KM, g=cable_g, wind_ned=(-V_TOW, 0.0, 0.0))
+    ac = aircraft()
+    r_att, _, c_ce = cable_frame(params, ac)
+    kd = DEVICE_DRAG_N / V_TOW**2
+
+    def f_ext(r, v):
+        vr = v - wind
+        return -kd * np.linalg.norm(vr) * vr + ned((0.0, 0.0, device_weight_n)) - c_extra * v
+
+    dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), np.zeros(3), f_ext)
+    cab = LumpedMassCable(params, n_seg, device_mass_kg=135.0)
+    cab.initialize(CableEnds(ac, dev.end()), env)
+    hist = []
+    n_steps = int(round(t_end / dt))
+
+    def cb(t, res, d):
+        if t > t_end - t_avg:
+            hist.append(np.concatenate((to_ned(d.r - r_att), [res.outputs.tension_aircraft_N,
+                                                              res.outputs.tension_device_N])))
+
+    run_coupled(cab, dev, env, dt, n_steps, lambda t: ac, cb)
+    mean = np.mean(hist, axis=0)
+    return mean[:3], mean[3], mean[4]
+
+
+@pytest.fixture(scope='module')
+def weightless_settle():
+    return _towed_run(WEIGHTLESS_PARAMS, 0.0, DEVICE_WEIGHT_N)
+
+
+def test_weightless_towed_cable_settles_to_analytic(weightless_settle):
+    """Closed-form weightless towed cable (README sec. 3): N = 20 lumped-mass cable, CD integrated with the
+    returned impedance at 20 ms macro steps, settles within 0.5 % of the analytic offsets and tension."""
+    off, t_ac, t_cd = weightless_settle
+    behind, below = -off[0], off[2]
+    assert abs(behind / REF_BEHIND_M - 1.0) < TOWED_TOL
+    assert abs(below / REF_BELOW_M - 1.0) < TOWED_TOL
+    assert abs(off[1]) < 1e-6 * REF_BEHIND_M
+    assert abs(t_cd / REF_TENSION_N - 1.0) < TOWED_TOL
+    assert abs(t_ac / REF_TENSION_N - 1.0) < TOWED_TOL
+
+
+def test_static_solver_matches_weightless_analytic():
+    """The static solver (inextensible, weightless) reproduces the closed form to its printed digits."""
+    eq = towed_equilibrium(V_TOW, RHO_12KM, DEVICE_DRAG_N, DEVICE_WEIGHT_N, WEIGHTLESS_PARAMS, gravity_mps2=0.0,
+                           extensible=False)
+    assert eq.device_behind_m == pytest.approx(REF_BEHIND_M, abs=1e-3)
+    assert eq.device_below_m == pytest.approx(REF_BELOW_M, abs=1e-3)
+    assert eq.tension_aircraft_N == pytest.approx(REF_TENSION_N, abs=0.01)
+
+
+def test_dynamic_settle_agrees_with_static_solver_weightless(weightless_settle):
+    """Dynamic settle vs the (extensible) static solver: the same equilibrium."""
+    off, t_ac, _ = weightless_settle
+    eq = towed_equilibrium(V_TOW, RHO_12KM, DEVICE_DRAG_N, DEVICE_WEIGHT_N, WEIGHTLESS_PARAMS, gravity_mps2=0.0)
+    assert -off[0] == pytest.approx(eq.device_behind_m, rel=SETTLE_VS_STATIC_TOL)
+    assert off[2] == pytest.approx(eq.device_below_m, rel=SETTLE_VS_STATIC_TOL)
+    assert t_ac == pytest.approx(eq.tension_aircraft_N, rel=SETTLE_VS_STATIC_TOL)
+
+
+def test_dynamic_settle_agrees_with_static_solver_heavy_cable():
+    """The default 500 kg steel cable with weight (no closed form): static solver = dynamic settle."""
+    params = CableParams(phi_rad=math.radians(15.0))
+    off, t_ac, t_cd = _towed_run(params, G0, DEVICE_WEIGHT_N)
+    eq = towed_equilibrium(V_TOW, RHO_12KM, DEVICE_DRAG_N, DEVICE_WEIGHT_N, params, gravity_mps2=G0)
+    assert -off[0] == pytest.approx(eq.device_behind_m, rel=SETTLE_VS_STATIC_TOL)
+    assert off[2] == pytest.approx(eq.device_below_m, rel=SETTLE_VS_STATIC_TOL)
+    assert t_ac == pytest.approx(eq.tension_aircraft_N, rel=SETTLE_VS_STATIC_TOL)
+    assert t_cd == pytest.approx(eq.tension_device_N, rel=SETTLE_VS_STATIC_TOL)
+
+
+def test_equilibrium_initialization_is_static():
+    """initialize(mode='equilibrium') puts the nodes on the static shape: with the CD held at the static
+    device offset, the interior nodes barely move over 1 s (residual accelerations from the discretization)."""
+    params = CableParams(phi_rad=0.2)
+    env = flat_env(RHO_12KM, g=G0, wind_ned=(-V_TOW, 0.0, 0.0))
+    ac = aircraft()
+    eq = towed_equilibrium(V_TOW, RHO_12KM, DEVICE_DRAG_N, DEVICE_WEIGHT_N, params, gravity_mps2=G0)
+    r_att = cable_frame(params, ac)[0]
+    r_cd = r_att + ned((-eq.device_behind_m, 0.0, eq.device_below_m))
+    ends = CableEnds(ac, DeviceEnd(r_cd, np.zeros(3)))
+    cab = LumpedMassCable(params, 20, device_mass_kg=None)
+    cab.initialize(ends, env, mode='equilibrium', device_drag_N=DEVICE_DRAG_N, device_weight_N=DEVICE_WEIGHT_N)
+    y0 = cab.get_state()
+    for k in range(50):
+        res = cab.step(0.02 * k, 0.02, ends, env)
+    drift = np.abs(cab.get_state()[:y0.size // 2] - y0[:y0.size // 2]).max()
+    assert drift < 0.05           # m, vs 300 m of cable (a straight start would sag by tens of metres)
+    assert res.outputs.tension_aircraft_N == pytest.approx(eq.tension_aircraft_N, rel=1e-2)
+
+
+def test_pendulum_period():
+    """Short cable with a heavy end mass swings with 2 pi sqrt(l/g) within 2 % (README sec. 3). The CD
+    (100 kg point mass) is integrated with the returned impedance at 20 ms macro steps."""
+    length, m_cd = 10.0, 100.0
+    params = CableParams(length_m=length, mass_kg=0.5, youngs_modulus_Pa=2.0e11 * 0.05, density_kgpm3=7850.0,
+                         cd_normal=0.0, cd_tangential=0.0, phi_rad=math.radians(85.0), damping_ratio=0.05)
+    env = flat_env(0.0, g=G0)
+    ac = aircraft()
+    r_att, _, c_ce = cable_frame(params, ac)
+    dev = PointMassDevice(m_cd, r_att + length * c_ce[0], np.zeros(3), ned((0.0, 0.0, G0)))
+    cab = LumpedMassCable(params, 5, device_mass_kg=m_cd)
+    cab.initialize(CableEnds(ac, dev.end()), env)
+    t_hist, x_hist = [], []
+    run_coupled(cab, dev, env, 0.02, 800, lambda t: ac,
+                lambda t, res, d: (t_hist.append(t), x_hist.append(to_ned(d.r - r_att)[0])))
+    t, x = np.array(t_hist), np.array(x_hist)
+    i = np.nonzero((x[:-1] < 0.0) & (x[1:] >= 0.0))[0]          # upward zero crossings
+    tc = t[i] - x[i] * (t[i + 1] - t[i]) / (x[i + 1] - x[i])
+    period = np.mean(np.diff(tc))
+    assert len(tc) >= 2
+    assert abs(period / (2.0 * math.pi * math.sqrt(length / G0)) - 1.0) < 0.02
+
+
+@pytest.mark.parametrize('n_seg', [5, 20, 80])
+def test_hanging_cable_static_stretch(n_seg):
+    """Hanging 300 m, 500 kg cable with the 135 kg CD at the end, EA = 4.459e7 N, uniform g0: the CD end
+    stretches 0.02540 m (README sec. 3). The lumped model's stretch is exact for every N (tension varies
+    linearly along the cable, and the sum over segments is the midpoint rule, exact for a linear integrand);
+    the tolerance is the reference's printed digits (+-0.5e-5 m) plus the settling residual."""
+    params = CableParams(phi_rad=math.pi / 2, cd_normal=0.0, cd_tangential=0.0, damping_ratio=1.0)
+    assert params.ea_N == pytest.approx(4.459e7, rel=1e-3)
+    env = flat_env(0.0, g=G0)
+    ac = aircraft()
+    r_att, _, c_ce = cable_frame(params, ac)
+    dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), ned((0.0, 0.0, G0)),
+                          f_ext=lambda r, v: -8000.0 * v)   # test-only damper on the CD (zero at rest)
+    cab = LumpedMassCable(params, n_seg, device_mass_kg=135.0)
+    cab.initialize(CableEnds(ac, dev.end()), env)
+    run_coupled(cab, dev, env, 0.02, 400, lambda t: ac)
+    stretch = np.linalg.norm(dev.r - r_att) - params.length_m
+    assert stretch == pytest.approx(0.02540, abs=1e-5)
+
+
+def _energy(cab, dev, r_att, g_ecef):
+    """Cable kinetic + strain + potential of the interior nodes + CD kinetic + potential (the CD carries the
+    weight of the end half segment)."""
+    y = cab.get_state()
+    k = y.size // 2
+    r, v = y[:k].reshape(-1, 3), y[k:].reshape(-1, 3)
+    pts = np.vstack((r_att, r, dev.r))
+    l = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    strain = 0.5 * cab.k_seg_Npm * np.sum(np.maximum(l - cab.l0_m, 0.0) ** 2)
+    kin = 0.5 * cab.m_node_kg * np.sum(v * v) + 0.5 * dev.m * dev.v @ dev.v
+    pot = -cab.m_node_kg * np.sum(r @ g_ecef) - (dev.m + cab.node_mass_kg[-1]) * (dev.r @ g_ecef)
+    return kin + strain + pot, kin
+
+
+# Energy drift bound: symplectic Euler in the cable keeps the energy error bounded (no drift), the CD's
+# trapezoidal step with the impedance is second order; the coupling (force held linear over a macro step)
+# leaves an O(dt^2) exchange error. Measured ~2e-4 of the peak kinetic energy at 20 ms; bound 1e-3.
+ENERGY_TOL = 1e-3
+
+
+def test_energy_conserved_vacuum_no_damping():
+    """No drag, no damping, vacuum, uniform gravity: 300 m steel cable with the 135 kg CD swinging from
+    30 deg (AC fixed), 20 ms macro steps. Total energy constant to ENERGY_TOL of the peak kinetic energy."""
+    params = CableParams(cd_normal=0.0, cd_tangential=0.0, damping_ratio=0.0, phi_rad=math.radians(60.0))
+    env = flat_env(0.0, g=G0)
+    g_ecef = ned((0.0, 0.0, G0))
+    ac = aircraft()
+    r_att, _, c_ce = cable_frame(params, ac)
+    dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), g_ecef)
+    cab = LumpedMassCable(params, 10, device_mass_kg=135.0)
+    cab.initialize(CableEnds(ac, dev.end()), env)
+    e0, _ = _energy(cab, dev, r_att, g_ecef)
+    es, ks = [], []
+
+    def cb(t, res, d):
+        e, kin = _energy(cab, d, r_att, g_ecef)
+        es.append(e)
+        ks.append(kin)
+
+    run_coupled(cab, dev, env, 0.02, 500, lambda t: ac, cb)
+    drift = np.max(np.abs(np.array(es) - e0)) / max(ks)
+    assert max(ks) > 1e5                      # it really swings (J)
+    assert drift < ENERGY_TOL
+
+
+def test_impedance_matches_finite_differences():
+    """K = dF_cd/dr_cd and C = dF_cd/dv_cd returned by step agree with central finite differences of the
+    CD-end force at the same cable state (towed, drag on, nodes moving)."""
+    params = CableParams(phi_rad=0.25)
+    env = flat_env(RHO_12KM, g=G0, wind_ned=(-V_TOW, 0.0, 0.0))
+    ac = aircraft()
+    eq = towed_equilibrium(V_TOW, RHO_12KM, DEVICE_DRAG_N, DEVICE_WEIGHT_N, params, gravity_mps2=G0)
+    r_att = cable_frame(params, ac)[0]
+    r_cd = r_att + ned((-eq.device_behind_m, 0.3, eq.device_below_m + 0.05))
+    v_cd = ned((0.5, -0.3, 0.2))
+    cab = LumpedMassCable(params, 20)
+    ends = CableEnds(ac, DeviceEnd(r_cd, v_cd))
+    cab.initialize(ends, env, mode='equilibrium', equilibrium=eq)
+    y = cab.get_state()
+    rng = np.random.default_rng(3)
+    y[y.size // 2:] += rng.normal(0.0, 0.5, y.size // 2)     # moving nodes (velocity terms of K)
+    cab.set_state(y)
+    f0 = cab.end_forces(ends, env).force_on_device_ecef_N
+    res = cab.step(0.0, 0.02, ends, env)
+    cab.set_state(y)
+    assert np.allclose(res.force_on_device_ecef_N, f0, rtol=0, atol=1e-9 * np.linalg.norm(f0))
+    k_fd, c_fd = np.zeros((3, 3)), np.zeros((3, 3))
+    for j in range(3):
+        for mat, eps, pos in ((k_fd, 1e-3, True), (c_fd, 1e-3, False)):
+            fs = []
+            for sgn in (1.0, -1.0):
+                dr = np.zeros(3)
+                dr[j] = sgn * eps
+                dev = DeviceEnd(r_cd + dr, v_cd) if pos else DeviceEnd(r_cd, v_cd + dr)
+                fs.append(cab.end_forces(CableEnds(ac, dev), env).force_on_device_ecef_N)
+            mat[:, j] = (fs[0] - fs[1]) / (2.0 * eps)
+    # Both are analytic derivatives of the same force (incl. the drag's dependence on the end tangent, ~50 N/m).
+    # Bound: ECEF coordinates (6.4e6 m) carry 1.4e-9 m rounding, i.e. K * 1.4e-9 / (2 eps) ~ 2 N/m with
+    # eps = 1 mm, plus the O(eps^2) truncation (T / l^3 eps^2 ~ 1e-2 N/m): 1e-5 of |K| ~ 30 N/m.
+    assert np.linalg.norm(res.stiffness_device_Npm - k_fd) < 1e-5 * np.linalg.norm(k_fd)
+    assert np.linalg.norm(res.damping_device_Nspm - c_fd) < 1e-6 * np.linalg.norm(c_fd)
+    assert np.linalg.norm(k_fd) > 1e6      # taut last segment: EA/l0 ~ 3e6 N/m
+
+
+def test_derivative_and_step_agree():
+    """The continuous formulation (derivative, used by the monolithic runner) and the sub-stepped step()
+    give the same interior motion over 0.2 s with the CD ends held (kinematic CD path)."""
+    from scipy.integrate import solve_ivp
+    params = CableParams(phi_rad=0.3)
+    env = flat_env(RHO_12KM, g=G0, wind_ned=(-V_TOW, 0.0, 0.0))
+    ac = aircraft()
+    r_att, _, c_ce = cable_frame(params, ac)
+    ends = CableEnds(ac, DeviceEnd(r_att + 300.2 * c_ce[0], np.zeros(3)))   # taut: a smooth right-hand side
+    cab = LumpedMassCable(params, 10, device_mass_kg=None, drag_update='substep')
+    cab.initialize(ends, env)
+    y0 = cab.get_state()
+    sol = solve_ivp(lambda t, y: cab.derivative(t, y, ends, env)[0], (0.0, 0.2), y0, method='DOP853',
+                    rtol=1e-10, atol=1e-10)
+    for k in range(100):
+        cab.step(0.002 * k, 0.002, ends, env)
+    n = y0.size // 2
+    err = np.abs(cab.get_state()[:n] - sol.y[:n, -1]).max()
+    moved = np.abs(sol.y[:n, -1] - y0[:n]).max()
+    assert moved > 0.05                 # m: the nodes move (sag + drag)
+    assert err < 1e-2 * moved           # first-order sub-stepping, h ~ 1e-3 s
+
+
+def test_coriolis_in_rotating_earth():
+    """In a rotating Earth a cable node moving with v relative to the Earth gets -2 w x v (derivative),
+    the difference between rotating and non-rotating environments (same gravity field)."""
+    from iac_core.atmosphere import ConstantAtmosphere
+    from iac_core.environment import Environment
+    from iac_core.gravity import CentralGravity
+    from iac_core.constants import OMEGA_EARTH_RADPS
+    params = CableParams(cd_normal=0.0, cd_tangential=0.0)
+    ac = aircraft()
+    r_att, _, c_ce = cable_frame(params, ac)
+    ends = CableEnds(ac, DeviceEnd(r_att + 300.0 * c_ce[0], np.zeros(3)))
+    cab = LumpedMassCable(params, 4)
+    cab.initialize(ends, flat_env())
+    y = cab.get_state()
+    y[y.size // 2:] = np.tile(ned((100.0, 0.0, 0.0)), 3)
+    env_rot = Environment(CentralGravity(), ConstantAtmosphere(0.0), earth_rotation=True)
+    env_fix = Environment(CentralGravity(), ConstantAtmosphere(0.0), earth_rotation=False)
+    a_rot = cab.derivative(0.0, y, ends, env_rot)[0][y.size // 2:].reshape(-1, 3)
+    a_fix = cab.derivative(0.0, y, ends, env_fix)[0][y.size // 2:].reshape(-1, 3)
+    w = np.array([0.0, 0.0, OMEGA_EARTH_RADPS])
+    pts = cab.interpolation_points_ecef(ends)[1:-1]
+    centrifugal = -np.cross(w, np.cross(w, pts))
+    coriolis = -2.0 * np.cross(w, ned((100.0, 0.0, 0.0)))
+    assert np.allclose(a_rot - a_fix, centrifugal + coriolis, rtol=1e-9, atol=1e-12)
