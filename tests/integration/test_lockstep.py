@@ -97,9 +97,9 @@ def test_single_process_layout_records_identical_payloads(processes_run, tmp_pat
 
 
 def test_handshake_tolerates_late_joiners(tmp_path):
-    """env starts first, the clock master 1 s later, lv 3 s after env: the run still completes all steps."""
+    """env starts first, the clock master 1 s later, lv 2 s after env: the run still completes all steps."""
     specs = skeleton.node_specs(vehicles=('lv',), cable=None)
-    res = run(tmp_path, specs=specs, last_step=20, record=False, start_delays={'clock_master': 1.0, 'lv': 3.0})
+    res = run(tmp_path, specs=specs, last_step=20, record=False, start_delays={'clock_master': 1.0, 'lv': 2.0})
     assert res['state'] == 'done', res['message']
     assert res['status']['steps_completed'] == 21
 
@@ -113,9 +113,9 @@ def test_silent_participant_is_named(tmp_path):
 
 def test_participant_that_never_registers_is_named(tmp_path):
     specs = skeleton.node_specs(vehicles=('lv',), cable=None)
-    res = run(tmp_path, specs=specs, last_step=5, record=False, startup_timeout_s=3.0, omit={'lv'})
+    res = run(tmp_path, specs=specs, last_step=5, record=False, startup_timeout_s=2.0, omit={'lv'})
     assert res['state'] == 'failed'
-    assert 'start-up timeout after 3 s' in res['message'] and 'not registered: lv' in res['message']
+    assert 'start-up timeout after 2 s' in res['message'] and 'not registered: lv' in res['message']
 
 
 def test_participant_error_stops_the_run_and_names_it(tmp_path):

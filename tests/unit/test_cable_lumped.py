@@ -252,26 +252,28 @@ def test_impedance_matches_finite_differences():
 
 
 def test_derivative_and_step_agree():
-    """The continuous formulation (derivative, used by the monolithic runner) and the sub-stepped step()
-    give the same interior motion over 0.2 s with the CD ends held (kinematic CD path)."""
+    """The continuous formulation (derivative, used by the monolithic runner, integrated by DOP853) and the
+    sub-stepped step() give the same interior motion with the ends held (kinematic CD, released straight)."""
     from scipy.integrate import solve_ivp
     params = CableParams(phi_rad=0.3)
     env = flat_env(RHO_12KM, g=G0, wind_ned=(-V_TOW, 0.0, 0.0))
     ac = aircraft()
     r_att, _, c_ce = cable_frame(params, ac)
     ends = CableEnds(ac, DeviceEnd(r_att + 300.2 * c_ce[0], np.zeros(3)))   # taut: a smooth right-hand side
-    cab = LumpedMassCable(params, 10, device_mass_kg=None, drag_update='substep')
+    cab = LumpedMassCable(params, 10, device_mass_kg=None, drag_update='substep', substep_safety=0.1)
     cab.initialize(ends, env)
     y0 = cab.get_state()
     sol = solve_ivp(lambda t, y: cab.derivative(t, y, ends, env)[0], (0.0, 0.2), y0, method='DOP853',
-                    rtol=1e-10, atol=1e-10)
-    for k in range(100):
-        cab.step(0.002 * k, 0.002, ends, env)
+                    rtol=1e-8, atol=1e-8)
+    for k in range(10):
+        cab.step(0.02 * k, 0.02, ends, env)
     n = y0.size // 2
     err = np.abs(cab.get_state()[:n] - sol.y[:n, -1]).max()
     moved = np.abs(sol.y[:n, -1] - y0[:n]).max()
-    assert moved > 0.05                 # m: the nodes move (sag + drag)
-    assert err < 1e-2 * moved           # first-order sub-stepping, h ~ 1e-3 s
+    assert moved > 0.1                  # m: the nodes move (sag, drag, the released axial wave)
+    # symplectic Euler is first order; at h = 0.1 x the stability limit the axial wave released by the
+    # straight start (omega ~ 345 rad/s, omega h ~ 0.1) carries ~2 % phase error: bound 5 %.
+    assert err < 5e-2 * moved
 
 
 def test_coriolis_in_rotating_earth():

@@ -32,6 +32,7 @@ class CableCore:
         self.ends0 = built.ends0
         self.ends_prev = None
         self._outputs_takes_env = 'env' in inspect.signature(self.cable.outputs).parameters
+        self._next_outputs = None
 
     @staticmethod
     def ends_from_msgs(ac_msg, cd_msg):
@@ -66,8 +67,14 @@ class CableCore:
                 damping_device_Nspm = z9
             res, substeps = _R, 0
         else:
-            out = self.cable.outputs(ends, env) if self._outputs_takes_env else self.cable.outputs(ends)
+            # outputs at t_k: the model's own outputs at the end of step k-1 (same elastic state; the frame on the
+            # ends extrapolated over step k-1, i.e. O(dt^3) off the ends received now) -- saves one model evaluation
+            # per step; at k = 0 (or if the model gives none) evaluated on the received ends
+            out = self._next_outputs
+            if out is None:
+                out = self.cable.outputs(ends, env) if self._outputs_takes_env else self.cable.outputs(ends)
             res = self.cable.step(t_s, self.dt_s, ends, env)
+            self._next_outputs = getattr(res, 'outputs', None)
             substeps = res.substeps
         self.ends_prev = ends
         force = C.interface_force_fields(k, t_ns, self.name, self.ac_name, self.cd_name, res, cd.r_ecef_m,

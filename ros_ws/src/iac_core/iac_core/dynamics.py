@@ -28,7 +28,7 @@ Load factors: ``n = (F_aero + F_thrust + F_ext) / (m g0)`` (the specific force o
 Integration
 * ``rk4_step``: classical fixed-step RK4; the external force is ``f_ext(tau, x)`` with tau = t - t_step_start.
 * ``step``: RK4, unless ``f_ext`` is an ``ImpedanceForce`` that is stiff for the step
-  (``|K|/m dt^2 > STIFF_LIMIT`` or ``|C|/m dt > STIFF_LIMIT``; explicit RK4's stability bound on an oscillator is
+  (``|K|/m dt^2 > STIFF_LIMIT`` or ``|C|/m dt > STIFF_LIMIT``, Frobenius norms; explicit RK4's stability bound on an oscillator is
   omega dt < 2.83, i.e. K/m dt^2 < 8, and its accuracy degrades well before): then a Strang splitting
   ``S(dt/2) N(dt) S(dt/2)`` is used, with
   S = the linear impedance sub-system ``r' = v, v' = (K r + C v + c(tau)) / m`` advanced by the trapezoidal rule
@@ -239,8 +239,9 @@ def is_stiff(f_ext, mass_kg, dt):
     """True if an ImpedanceForce is too stiff for explicit RK4 at step dt (see module docstring)."""
     if not isinstance(f_ext, ImpedanceForce):
         return False
-    k = np.linalg.norm(np.asarray(f_ext.stiffness_Npm, dtype=float), 2)
-    c = np.linalg.norm(np.asarray(f_ext.damping_Nspm, dtype=float), 2)
+    # Frobenius norms: cheap upper bounds of the spectral norms (conservative: may pick the implicit path early)
+    k = float(np.sqrt(np.sum(np.square(f_ext.stiffness_Npm))))
+    c = float(np.sqrt(np.sum(np.square(f_ext.damping_Nspm))))
     return k / mass_kg * dt * dt > STIFF_LIMIT or c / mass_kg * dt > STIFF_LIMIT
 
 

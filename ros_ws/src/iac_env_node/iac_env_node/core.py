@@ -2,7 +2,9 @@
 
 ``EnvCore.serve(k, t_ns, points_by_requester)`` -> EnvSample message fields for the requesters in a fixed order
 (the scenario's vehicles in file order, then the point requesters such as the cable), with the gradients the
-vehicles' ``LinearizedEnvironment`` needs. One call of ``Environment.sample_with_gradients`` for all points.
+vehicles' ``LinearizedEnvironment`` needs: one ``Environment.sample_with_gradients`` call for all points (its cost
+is dominated by per-call overhead: ~0.9 ms for 2 or for 23 points here, so the cable's points get their gradients
+too, at no extra cost).
 """
 import numpy as np
 
@@ -16,6 +18,11 @@ class EnvCore:
         self.requesters = list(requesters)
         self.with_gradients = bool(with_gradients)
 
+    def _sample(self, p, with_gradients):
+        if with_gradients:
+            return self.env.sample_with_gradients(p)
+        return self.env.sample(p), None
+
     def serve(self, k, t_ns, points_by_requester):
         missing = [r for r in self.requesters if r not in points_by_requester]
         if missing:
@@ -27,10 +34,7 @@ class EnvCore:
             bad = [r for r, p in zip(self.requesters, pts) if not np.all(np.isfinite(p))]
             raise RangeError(f'environment step {k}: non-finite points from {bad}')
         try:
-            if self.with_gradients:
-                smp, grads = self.env.sample_with_gradients(allp)
-            else:
-                smp, grads = self.env.sample(allp), None
+            smp, grads = self._sample(allp, self.with_gradients)
         except IacError as e:
             raise type(e)(f'environment step {k} (t = {t_ns / C.NS_PER_S:.6g} s): {e}') from None
         return C.env_sample_fields(k, t_ns, self.requesters, counts, allp, smp, grads)
@@ -41,11 +45,10 @@ class EnvCore:
         if p.size % 3 or p.size == 0:
             return False, f'points_ecef must hold 3N > 0 values, got {p.size}', None
         p = p.reshape(-1, 3)
+        if not np.all(np.isfinite(p)):
+            return False, 'points_ecef must be finite', None
         try:
-            if with_gradients:
-                smp, grads = self.env.sample_with_gradients(p)
-            else:
-                smp, grads = self.env.sample(p), None
+            smp, grads = self._sample(p, with_gradients)
         except IacError as e:
             return False, str(e), None
         return True, '', C.env_sample_fields(0, 0, ['query'], [p.shape[0]], p, smp, grads)

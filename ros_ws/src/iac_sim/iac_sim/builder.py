@@ -24,13 +24,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from iac_core.environment import Environment
-from iac_core.errors import CommandError, ConfigError, IacError
+from iac_core.errors import CommandError, ConfigError, IacError, StateError
 
 from .scenario import NS_PER_S, ScenarioError, Scenario, load_scenario
 
 __all__ = ['BuiltScenario', 'BuiltVehicle', 'CommandProcessor', 'CommandResult', 'PrescribedMotion', 'build',
            'build_environment', 'build_vehicle_model', 'initial_state', 'core_command_fields', 'reference_run',
-           'aircraft_end', 'device_end', 'vehicle_accel']
+           'ReferenceResult', 'command_table', 'aircraft_end', 'device_end', 'vehicle_accel', 'node_specs']
 
 
 def _err(scenario, path, msg):
@@ -417,20 +417,20 @@ def _check_schedule_limits(scenario, v, model):
 
 
 # --------------------------------------------------------------------------------------------- reference
-def reference_run(scenario, **runner_kw):
-    """Run the scenario with iac_core.monolithic.MonolithicRunner (no ROS); returns the runner's result.
-
-    Commands follow the same per-step rule as the distributed runtime (CommandProcessor): the runner gets, per
-    vehicle, the piecewise-constant command of each macro step."""
-    from iac_core.monolithic import MonolithicRunner
-    b = scenario if isinstance(scenario, BuiltScenario) else build(scenario)
-    s = b.scenario
-    return MonolithicRunner.from_built(b, **runner_kw).run(s.duration_s) if hasattr(MonolithicRunner, 'from_built') \
-        else _run_reference(b, MonolithicRunner, **runner_kw)
+@dataclass
+class ReferenceResult:
+    """The monolithic reference at every macro step t_k = k dt (k = 0..K)."""
+    built: BuiltScenario
+    times_ns: np.ndarray
+    states: dict                      # name -> (K+1, 6)
+    outputs: dict                     # name -> {VehicleOutputs field: array}; prescribed: {}
+    commands: dict                    # name -> list of the applied iac_core commands per step (K entries)
+    cable_outputs: dict = field(default_factory=dict)
+    result: object = None             # iac_core.monolithic.MonolithicResult
 
 
 def command_table(b):
-    """Per vehicle the list of applied commands for steps 0..K-1 (CommandProcessor, schedule only)."""
+    """Per vehicle the applied commands of steps 0..K-1 (``CommandProcessor`` on the schedule alone)."""
     s = b.scenario
     out = {}
     for n, v in b.vehicles.items():
@@ -441,8 +441,44 @@ def command_table(b):
     return out
 
 
-def _run_reference(b, runner_cls, **kw):   # adapted to the MonolithicRunner API once it exists
-    raise NotImplementedError('iac_core.monolithic.MonolithicRunner API not known yet')
+def _switches(cmds, dt_s):
+    """[(t_k, command)] at the steps where the command changes (MonolithicRunner's schedule form)."""
+    out = []
+    for k, c in enumerate(cmds):
+        if not out or c != out[-1][1]:
+            out.append((k * dt_s, c))
+    return out
+
+
+def reference_run(scenario, rtol=1e-10, **runner_kw):
+    """Integrate the scenario with ``iac_core.monolithic.MonolithicRunner`` (solve_ivp, tight tolerances).
+
+    The vehicles fly exactly the distributed runtime's command history (the per-step ``CommandProcessor`` output,
+    rate limits included, as a piecewise-constant schedule switching at the macro-step boundaries); prescribed
+    vehicles move analytically. Outputs at every macro step."""
+    from iac_core.monolithic import MonolithicRunner
+    b = scenario if isinstance(scenario, BuiltScenario) else build(scenario)
+    s = b.scenario
+    table = command_table(b)
+    veh = {n: (v.model, v.x0, _switches(table[n], s.macro_step_s)) for n, v in b.vehicles.items()
+           if v.model is not None}
+    k_all = np.arange(s.n_steps + 1)
+    times_ns = k_all * s.macro_step_ns
+    states, outputs, res, cable_out = {}, {}, None, {}
+    if veh:
+        runner = MonolithicRunner(b.environment, veh, cable=b.cable, cable_link=b.cable_link or ('ac', 'cd'),
+                                  rtol=rtol, **runner_kw)
+        res = runner.run(s.duration_s, s.macro_step_s)
+        if res.times_s.shape[0] != k_all.shape[0]:
+            raise StateError(f'reference run returned {res.times_s.shape[0]} output times, expected {k_all.shape[0]}')
+        states.update(res.states)
+        outputs.update(res.outputs)
+        cable_out = res.cable_outputs
+    for n, v in b.vehicles.items():
+        if v.model is None:
+            states[n] = np.stack([v.prescribed.state_at(k * s.macro_step_s) for k in k_all])
+            outputs[n] = {}
+    return ReferenceResult(b, times_ns, states, outputs, table, cable_out, res)
 
 
 # --------------------------------------------------------------------------------------------- node graph

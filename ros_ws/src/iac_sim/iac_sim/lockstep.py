@@ -46,6 +46,7 @@ from . import topics as T
 NS_PER_S = 1_000_000_000
 REGISTER_PERIOD_S = 0.1        # resend period of Register until the master answers ready
 _HOUSEKEEPING_S = 0.05         # longest blocking wait: bounds the latency of signals and timeouts
+FAIL_LINGER_S = 2.0            # a failed participant waits this long for the master's FAILED status
 GOODBYE_STEP = 2**63           # StepAck.step of a participant's last message ("done, exiting")
 _STAMP_LE = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
@@ -321,6 +322,7 @@ class Participant(Agent):
         self.last_step = None
         self.started = False
         self.ack_enabled = True  # False: process steps but never acknowledge (tests of the master's timeout)
+        self._failed = False     # a hook raised: ignore further ticks/inputs, wait for the final status
         self._ready = False
         self._inputs = []
         self._outputs = {}       # topic -> publisher
@@ -430,7 +432,7 @@ class Participant(Agent):
         self._finish_run(RunStatus.STOPPED, reason)
 
     def _on_tick_bytes(self, buf):
-        if self.done:
+        if self.done or self._failed:
             return
         tick = as_msg(buf, StepTick)
         k = tick.step
@@ -448,6 +450,8 @@ class Participant(Agent):
         self._try_step()
 
     def _on_input_bytes(self, inp, buf):
+        if self._failed:
+            return
         if not inp.gated:
             inp.latest = buf
             inp.latest_obj = None
@@ -488,6 +492,7 @@ class Participant(Agent):
         try:
             fn(k, *args)
         except Exception as exc:
+            self._failed = True
             reason = f'{type(exc).__name__}: {exc}'.splitlines()[0]
             self._ack_pub.publish(StepAck(stamp=time_msg(k * (self.dt_ns or 0)), step=k, participant=self.name,
                                           error=reason[:500]))
@@ -550,7 +555,8 @@ class Runner:
         """Thread/signal-safe: the loop stops its agents at the next wake-up (<= 50 ms)."""
         self.stop_reason = reason
 
-    def run(self):
+    def run(self, deadline=None):
+        """Loop until every agent is done (or until the monotonic time deadline)."""
         ws = self._ws
         queue = self.queue
         handles = [s.sub.handle for s in self._subs]
@@ -563,7 +569,7 @@ class Runner:
                 if not sink.agent.done:
                     sink.handler(item)
             live = [a for a in self.agents if not a.done]
-            if not live:
+            if not live or (deadline is not None and time.monotonic() > deadline):
                 return
             if self.stop_reason is not None:
                 for a in live:
@@ -585,7 +591,7 @@ class Runner:
                     return
             if sum(len(a._subs) for a in self.agents) != self._nsubs:
                 self._build()
-                return self.run()
+                return self.run(deadline)
             if not handles and not srv_handles:
                 time.sleep(max(0.0, min(next_poll - time.monotonic(), _HOUSEKEEPING_S)))
                 continue
@@ -625,7 +631,16 @@ def run_agents(agents, *, install_signals=True):
         for sig in (signal.SIGINT, signal.SIGTERM):
             old[sig] = signal.signal(sig, handler)
     try:
-        runner.run()
+        try:
+            runner.run()
+        except ParticipantFailed:
+            # The failing participant has sent its error ack; keep serving (<= FAIL_LINGER_S) until the master's
+            # FAILED status arrives, so the failure is recorded and reaches everybody before this process exits.
+            try:
+                runner.run(deadline=time.monotonic() + FAIL_LINGER_S)
+            except Exception:  # noqa: BLE001 -- the first failure is the one reported
+                pass
+            raise
     except BaseException as exc:
         for a in agents:
             if not a.done:

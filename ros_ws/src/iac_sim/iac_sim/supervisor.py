@@ -30,6 +30,7 @@ from .recorder import topic_entry
 
 STOP_GRACE_S = 5.0      # time the children get to finish cleanly after the master ended / was told to stop
 KILL_GRACE_S = 3.0      # after SIGTERM, before SIGKILL
+MASTER_REACT_S = 1.0    # after a child failed, time the master gets to publish FAILED itself
 
 
 def software_version():
@@ -260,6 +261,10 @@ class Supervisor:
                     c = early[0]
                     if c.returncode != 0 or not self._status_final(status_path):
                         failure = f'{c.name} exited with code {c.returncode} before the run ended: {c.reason()}'
+                        # the master usually learned it too (error ack): let it end the run by itself first
+                        end = time.monotonic() + MASTER_REACT_S
+                        while time.monotonic() < end and not self._status_final(status_path):
+                            time.sleep(0.05)
                         break
             self._shutdown(first_master=self.stop_signal is not None or failure is not None)
         finally:

@@ -149,6 +149,8 @@ class LumpedMassCable(CableModel):
         self._diam = p.diameter_m
         self._has_drag_coeffs = (p.cd_normal > 0.0 or p.cd_tangential > 0.0)
         x_c_b = cable_axis_body(p)
+        self._off_b = np.asarray(p.attachment_offset_body_m, dtype=float)
+        self._has_offset = bool(np.any(self._off_b != 0.0))
         self._c_cb = np.stack((x_c_b, (0.0, 1.0, 0.0), np.cross(x_c_b, (0.0, 1.0, 0.0))))
         self._r = None      # interior node positions (N-1, 3)
         self._v = None
@@ -236,11 +238,21 @@ class LumpedMassCable(CableModel):
     def _interior_accel(self, f, v_int, omega):
         a = f[1:-1] / self.node_mass_kg[1:-1, None]
         if omega[2] != 0.0 or omega[0] != 0.0 or omega[1] != 0.0:
-            a -= 2.0 * np.cross(omega, v_int)
+            wx = np.array([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]], [-omega[1], omega[0], 0.0]])
+            a -= 2.0 * v_int @ wx.T
         return a
 
     def _end_kinematics(self, ends):
-        r_att, v_att, _ = cable_frame(self.params, ends.aircraft)
+        """(r_att, v_att, r_cd, v_cd): ``cable_frame``'s attachment point, without its cross products."""
+        ac = ends.aircraft
+        if self._has_offset:
+            w = ac.omega_body_radps
+            o = self._off_b
+            wxo = np.array([w[1] * o[2] - w[2] * o[1], w[2] * o[0] - w[0] * o[2], w[0] * o[1] - w[1] * o[0]])
+            r_att = ac.r_ecef_m + o @ ac.dcm_body_from_ecef
+            v_att = ac.v_ecef_mps + wxo @ ac.dcm_body_from_ecef
+        else:
+            r_att, v_att = ac.r_ecef_m, ac.v_ecef_mps
         return r_att, v_att, ends.device.r_ecef_m, ends.device.v_ecef_mps
 
     def end_forces(self, ends, env):
@@ -334,6 +346,7 @@ class LumpedMassCable(CableModel):
         drag = self._drag_env(rho, wind)
         f_ac0, f_cd0, ten0, d_cd, l_cd, dv_cd = self._end_loads(x, g, rho, wind, drag)
         kmat, cmat = self._impedance_end(ten0[1], d_cd, l_cd, dv_cd, v[-1], rho[-1], wind[-1], drag)
+        kmat, cmat = kmat * getattr(self, "_kscale", 1.0), cmat * getattr(self, "_kscale", 1.0)
         pred = self.device_mass_kg is not None
         if self.n_segments > 1 or pred:
             pa, pc = np.hstack((ra, va)), np.hstack((rc, vc))

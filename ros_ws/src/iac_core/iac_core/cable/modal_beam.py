@@ -78,7 +78,7 @@ from ..errors import ConfigError, StateError
 from . import shapes
 from .base import (CableEnds, CableModel, CableOutputs, CableStepResult, EndForces, body_vector_path_ecef,
                    cable_frame, end_paths)
-from .drag import cable_drag_jacobian_Nspm, drag_forces_core
+from .drag import drag_forces_core
 
 # Default joint stiffness: JOINT_STIFFNESS_FACTOR x the cable's axial stiffness EA/L, so that the joint adds
 # 1 % to the axial compliance (axial frequency ~0.5 % low). Default damping: JOINT_DAMPING_RATIO of critical
@@ -105,8 +105,37 @@ def _omega_earth(env, sample):
     return np.array([0.0, 0.0, OMEGA_EARTH_RADPS if np.any(np.abs(cf) > 0.0) else 0.0])
 
 
+def _cross(a, b):
+    """Cross product of two 3-vectors (faster than np.cross for single vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _cross_rows(a, b):
+    """Row-wise cross product of (N, 3) arrays."""
+    out = np.empty_like(b)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _skew(w):
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _drag_jacobian(v_rel, tangents, k_normal, k_tangential):
+    """dF/dv (P, 3, 3) of ``drag.drag_forces_core`` at fixed tangents, in the axes of the inputs (the drag law is
+    rotation invariant): -k_n (|v_n| P + v_n v_n^T / |v_n|) - 2 k_t |v . t| t t^T, P = I - t t^T (same formula as
+    ``drag.cable_drag_jacobian_Nspm``; local because the hot loop works in cable axes without the input checks)."""
+    tn = np.sqrt(np.einsum('ij,ij->i', tangents, tangents))
+    u = tangents / np.maximum(tn, 1e-300)[:, None]
+    vt = np.einsum('ij,ij->i', v_rel, u)
+    v_n = v_rel - vt[:, None] * u
+    vn = np.sqrt(np.einsum('ij,ij->i', v_n, v_n))
+    uu = u[:, :, None] * u[:, None, :]
+    nn = v_n[:, :, None] * v_n[:, None, :] / np.maximum(vn, 1e-300)[:, None, None]
+    jac = -(k_normal * vn)[:, None, None] * (np.eye(3)[None] - uu) - k_normal[:, None, None] * nn
+    return jac - (2.0 * k_tangential * np.abs(vt))[:, None, None] * uu
 
 
 @dataclass
@@ -193,17 +222,20 @@ class ModalBeamCable(CableModel):
         ps[:, 0, self._ia], ps[:, 1, self._iv], ps[:, 2, self._iw] = self._pa, self._pb, self._pb
         self._psi_points = ps
         self._psi_tip = ps[-1].copy()                                           # (3, nq)
+        self._psi_flat_t = np.ascontiguousarray(ps.reshape(-1, nq).T)            # (nq, 3P)
+        self._sp_flat = self._sp.reshape(npt, n * n)
         # Gauss points for the moment and kinetic energy
         xg, wg = shapes.gauss_unit(24)
         self._xg, self._wg = xg * L, wg * L
         self._ga, self._gb = shapes.rod_shapes(xg, n, 0), shapes.bending_shapes(xg, n, 0)
-        self._sg = shapes.cumulative_slope_products(xg, n)
+        self._sg_flat = shapes.cumulative_slope_products(xg, n).reshape(xg.size, n * n)
         # frame-load and momentum integrals
         self._frame_int = np.zeros((3, nq))      # int Psi_dir dx  (rows: direction of the load)
         self._frame_xint = np.zeros((3, nq))     # int x Psi_dir dx
         self._frame_int[0, self._ia], self._frame_xint[0, self._ia] = L * si.rod_int, L * L * si.rod_xint
         for r, sl in ((1, self._iv), (2, self._iw)):
             self._frame_int[r, sl], self._frame_xint[r, sl] = L * si.bend_int, L * L * si.bend_xint
+        self._mom_int = self._frame_int.copy()                                   # int Psi_dir dx (3, nq)
         c_cb = np.stack(self._cable_axes_body())
         self._c_cb = c_cb
         self._y = np.zeros(2 * nq)
@@ -243,7 +275,7 @@ class ModalBeamCable(CableModel):
         r_o, v_o, c = cable_frame(self.params, ac)
         w_b = ac.omega_body_radps
         off = np.asarray(self.params.attachment_offset_body_m, dtype=float)
-        a_o = ac.a_ecef_mps2 + ac.dcm_body_from_ecef.T @ np.cross(w_b, np.cross(w_b, off))
+        a_o = ac.a_ecef_mps2 + ac.dcm_body_from_ecef.T @ _cross(w_b, _cross(w_b, off))
         return _Frame(r_o, v_o, a_o, c, self._c_cb @ w_b, cd.r_ecef_m, cd.v_ecef_mps)
 
     def _frames_at(self, ends, taus):
@@ -277,28 +309,34 @@ class ModalBeamCable(CableModel):
         return _EnvArrays(*out, _omega_earth(env, sample))
 
     # ------------------------------------------------------------------ kinematics
+    def _foreshortening(self, s_flat, qv, qw):
+        """f(x) at the points of s_flat (P, n*n): (b^T S b + c^T S c) / (2 L)."""
+        return s_flat @ (np.outer(qv, qv) + np.outer(qw, qw)).ravel() / (2.0 * self.length_m)
+
     def _displacements(self, q, qd):
         """rho (P,3), rho' (P,3), tangents (P,3) at the interpolation points, cable axes."""
         ia, iv, iw = self._ia, self._iv, self._iw
         qa, qv, qw = q[ia], q[iv], q[iw]
-        ux = self._x_p + self._pa @ qa
-        sv, sw = self._pb @ qv, self._pb @ qw
-        dv, dw = self._dpb @ qv, self._dpb @ qw
-        tx = 1.0 + self._dpa @ qa
+        npt = self.n_points
+        rho = np.empty((npt, 3))
+        tan = np.empty((npt, 3))
+        rhod = np.empty((npt, 3))
+        rho[:, 0] = self._x_p + self._pa @ qa
+        rho[:, 1], rho[:, 2] = self._pb @ qv, self._pb @ qw
+        tan[:, 0] = 1.0 + self._dpa @ qa
+        tan[:, 1], tan[:, 2] = self._dpb @ qv, self._dpb @ qw
         if self.second_order:
-            ux = ux - (np.einsum('pij,i,j->p', self._sp, qv, qv)
-                       + np.einsum('pij,i,j->p', self._sp, qw, qw)) / (2.0 * self.length_m)
-            tx = tx - 0.5 * (dv * dv + dw * dw)
-        rho = np.stack((ux, sv, sw), axis=1)
-        rhod = np.stack((self._pa @ qd[ia], self._pb @ qd[iv], self._pb @ qd[iw]), axis=1)
-        tan = np.stack((tx, dv, dw), axis=1)
+            rho[:, 0] -= self._foreshortening(self._sp_flat, qv, qw)
+            tan[:, 0] -= 0.5 * (tan[:, 1] ** 2 + tan[:, 2] ** 2)
+        rhod[:, 0], rhod[:, 1], rhod[:, 2] = self._pa @ qd[ia], self._pb @ qd[iv], self._pb @ qd[iw]
         return rho, rhod, tan
 
     def _tip(self, q, qd):
         ia, iv, iw = self._ia, self._iv, self._iw
         fs = 0.0
         if self.second_order:
-            fs = (q[iv] @ self._s_l @ q[iv] + q[iw] @ self._s_l @ q[iw]) / (2.0 * self.length_m)
+            fs = float(self._s_l.ravel() @ (np.outer(q[iv], q[iv]) + np.outer(q[iw], q[iw])).ravel()) / (
+                2.0 * self.length_m)
         rho_l = np.array([self.length_m + self._psi_l @ q[ia] - fs, self._phi_l @ q[iv], self._phi_l @ q[iw]])
         rhod_l = np.array([self._psi_l @ qd[ia], self._phi_l @ qd[iv], self._phi_l @ qd[iw]])
         return rho_l, rhod_l, fs
@@ -307,90 +345,91 @@ class ModalBeamCable(CableModel):
     def _evaluate(self, y, fr, ea, tip_force_ecef_N=None, accel=True, jacobian=False):
         """Generalized loads and end forces for state y, frame fr, env arrays ea.
 
-        Returns a dict: Q (nq, all loads except -K q - D q' - G q), G (n, n), qdd, F_J (ECEF, on the beam),
-        f (P,3) distributed forces ECEF, rho, rhod, rho_l, fs_l; with ``jacobian``: Jm (nq,nq) = dQ/dq' of the
-        drag, ja (nq,) = dQ/dv_o . a_o."""
+        Returns a dict: Q (nq, all loads except -K q - D q' - G q), G (n, n) or None, qdd, F_J (ECEF, on the
+        beam), f (P,3) distributed forces ECEF, fc (cable axes), rho, rho_l, fs_l, f_jc; with ``jacobian``:
+        Jm (nq,nq) = dQ/dq' of the drag, ja (nq,) = dQ/dv_o . a_o."""
         p, nq, L, m = self.params, self.nq, self.length_m, self.mpl_kgpm
         q, qd = y[:nq], y[nq:]
         rho, rhod, tan = self._displacements(q, qd)
         c, w = fr.c, fr.w
+        om = _skew(w)
         r_pts = fr.r_o + rho @ c
-        vel_c = np.cross(w, rho) + rhod
-        v_pts = fr.v_o + vel_c @ c
+        v_pts = fr.v_o + (rho @ om.T + rhod) @ c
         t_pts = tan @ c
         wts = self.point_weights_m
         dq = 0.5 * ea.density_kgpm3 * p.diameter_m * wts
         v_rel = v_pts - ea.wind_ecef_mps
         f = drag_forces_core(v_rel, t_pts, dq * p.cd_normal, dq * (p.cd_tangential * math.pi))
-        f = f + (m * wts)[:, None] * (ea.gravity_ecef_mps2 - 2.0 * np.cross(ea.omega_ecef_radps, v_pts))
+        f += (m * wts)[:, None] * (ea.gravity_ecef_mps2 - 2.0 * v_pts @ _skew(ea.omega_ecef_radps).T)
         fc = f @ c.T
         # joint / tip
         rho_l, rhod_l, fs_l = self._tip(q, qd)
         if tip_force_ecef_N is None:
             r_tip = fr.r_o + rho_l @ c
-            v_tip = fr.v_o + (np.cross(w, rho_l) + rhod_l) @ c
+            v_tip = fr.v_o + (om @ rho_l + rhod_l) @ c
             f_j = self.joint_stiffness_Npm * (fr.r_cd - r_tip) + self.joint_damping_Nspm * (fr.v_cd - v_tip)
         else:
             f_j = np.asarray(tip_force_ecef_N, dtype=float)
         f_jc = c @ f_j
         # generalized loads
         alpha = c @ fr.a_o
-        beta = np.cross(w, np.cross(w, np.array([1.0, 0.0, 0.0])))
-        Q = np.einsum('pri,pr->i', self._psi_points, fc) + self._psi_tip.T @ f_jc
+        beta = om @ (om @ np.array([1.0, 0.0, 0.0]))
+        Q = self._psi_flat_t @ fc.ravel() + self._psi_tip.T @ f_jc
         Q -= m * (alpha @ self._frame_int + beta @ self._frame_xint)
         G = None
         if self.second_order:
-            G = (f_jc[0] * self._s_l + np.einsum('p,pij->ij', fc[:, 0], self._sp)
+            G = (f_jc[0] * self._s_l + (fc[:, 0] @ self._sp_flat).reshape(self.n_modes, self.n_modes)
                  - m * L * (alpha[0] * self._si.s_int + beta[0] * L * self._si.s_xint)) / L
-        out = dict(Q=Q, G=G, F_J=f_j, f=f, fc=fc, rho=rho, rhod=rhod, rho_l=rho_l, fs_l=fs_l, f_jc=f_jc,
-                   r_pts=r_pts, v_pts=v_pts)
+        out = dict(Q=Q, G=G, F_J=f_j, f=f, fc=fc, rho=rho, rho_l=rho_l, fs_l=fs_l, f_jc=f_jc, r_pts=r_pts)
         if accel:
             out['qdd'] = self._minv @ (Q - self._internal(q, qd, G))
         if jacobian:
-            jac = cable_drag_jacobian_Nspm(v_pts, t_pts, ea, p.diameter_m, p.cd_normal, p.cd_tangential, wts,
-                                           check=False)
-            jc = np.einsum('ab,pbd,ed->pae', c, jac, c)                       # cable axes
-            out['Jm'] = np.einsum('pai,pab,pbj->ij', self._psi_points, jc, self._psi_points)
-            out['ja'] = np.einsum('pai,pa->i', self._psi_points, np.einsum('pab,b->pa', jc, c @ fr.a_o))
+            vr_c = v_rel @ c.T
+            jc = _drag_jacobian(vr_c, tan, dq * p.cd_normal, dq * (p.cd_tangential * math.pi))  # (P,3,3)
+            jpsi = np.matmul(jc, self._psi_points)                                            # (P,3,nq)
+            out['Jm'] = self._psi_flat_t @ jpsi.reshape(-1, nq)
+            out['ja'] = self._psi_flat_t @ (jc @ alpha).ravel()
         return out
 
     def _internal(self, q, qd, G):
         r = self.stiffness_matrix @ q + self.damping_matrix @ qd
         if G is not None:
-            r = r.copy()
             r[self._iv] += G @ q[self._iv]
             r[self._iw] += G @ q[self._iw]
         return r
 
-    def _end_forces(self, y, fr, ev):
+    def _end_forces(self, y, fr, ev, moment=True):
         """Force/moment on the AC (momentum balance) and force on the CD, ECEF."""
         nq, L, m = self.nq, self.length_m, self.mpl_kgpm
         q, qd, qdd = y[:nq], y[nq:], ev['qdd']
         ia, iv, iw = self._ia, self._iv, self._iw
-        si = self._si
-        i1 = m * np.array([L * L / 2 + L * si.rod_int @ q[ia], L * si.bend_int @ q[iv], L * si.bend_int @ q[iw]])
-        i1d = m * L * np.array([si.rod_int @ qd[ia], si.bend_int @ qd[iv], si.bend_int @ qd[iw]])
-        i1dd = m * L * np.array([si.rod_int @ qdd[ia], si.bend_int @ qdd[iv], si.bend_int @ qdd[iw]])
+        fi = self._mom_int                     # (3, nq): int Psi_dir dx
+        i1 = m * (fi @ q)
+        i1[0] += m * L * L / 2.0
+        i1d = m * (fi @ qd)
+        i1dd = m * (fi @ qdd)
         if self.second_order:
-            s = si.s_int
+            s = self._si.s_int
             i1[0] -= m * sum(q[j] @ s @ q[j] for j in (iv, iw)) / 2.0
             i1d[0] -= m * sum(q[j] @ s @ qd[j] for j in (iv, iw))
             i1dd[0] -= m * sum(qd[j] @ s @ qd[j] + q[j] @ s @ qdd[j] for j in (iv, iw))
         w = fr.w
-        acc_c = np.cross(w, np.cross(w, i1)) + 2.0 * np.cross(w, i1d) + i1dd
+        acc_c = _cross(w, _cross(w, i1)) + 2.0 * _cross(w, i1d) + i1dd
         inertia = m * L * fr.a_o + acc_c @ fr.c
         f_total = ev['f'].sum(axis=0) + ev['F_J']
         f_ac = f_total - inertia
+        if not moment:
+            return f_ac, None, -ev['F_J']
         # moment about the attachment (Gauss points, foreshortening acceleration neglected)
+        om = _skew(w)
         rho_g = np.stack((self._xg + self._ga @ q[ia], self._gb @ q[iv], self._gb @ q[iw]), axis=1)
         if self.second_order:
-            rho_g[:, 0] -= (np.einsum('gij,i,j->g', self._sg, q[iv], q[iv])
-                            + np.einsum('gij,i,j->g', self._sg, q[iw], q[iw])) / (2.0 * L)
+            rho_g[:, 0] -= self._foreshortening(self._sg_flat, q[iv], q[iw])
         rhod_g = np.stack((self._ga @ qd[ia], self._gb @ qd[iv], self._gb @ qd[iw]), axis=1)
         rhodd_g = np.stack((self._ga @ qdd[ia], self._gb @ qdd[iv], self._gb @ qdd[iw]), axis=1)
-        a_g = (fr.c @ fr.a_o)[None, :] + np.cross(w, np.cross(w, rho_g)) + 2.0 * np.cross(w, rhod_g) + rhodd_g
-        m_in = m * np.einsum('g,gi->i', self._wg, np.cross(rho_g, a_g))
-        m_ext = np.cross(ev['rho'], ev['fc']).sum(axis=0) + np.cross(ev['rho_l'], ev['f_jc'])
+        a_g = (fr.c @ fr.a_o)[None, :] + rho_g @ (om @ om).T + 2.0 * rhod_g @ om.T + rhodd_g
+        m_in = m * (self._wg @ _cross_rows(rho_g, a_g))
+        m_ext = _cross_rows(ev['rho'], ev['fc']).sum(axis=0) + _cross(ev['rho_l'], ev['f_jc'])
         m_ac = -(m_in - m_ext) @ fr.c
         return f_ac, m_ac, -ev['F_J']
 
@@ -531,7 +570,7 @@ class ModalBeamCable(CableModel):
         k, c = self.joint_stiffness_Npm, self.joint_damping_Nspm
         w = fr.w
         d = np.einsum('nij,nj->ni', cs, r_cd - r_o) - c_l
-        dv = np.einsum('nij,nj->ni', cs, v_cd - v_o) - np.cross(w, c_l)
+        dv = np.einsum('nij,nj->ni', cs, v_cd - v_o) - _cross(w, c_l)
         fj = k * d + c * dv                                                       # (T, 3), q-independent part
         qb = bq0[None, :] + fj @ pt + taus[:, None] * ev0['ja'][None, :]
         b = np.zeros((taus.size, 2 * nq))
@@ -548,7 +587,7 @@ class ModalBeamCable(CableModel):
             raise StateError('modal_beam step produced a non-finite state')
         fr1 = _Frame(r_o[-1], v_o[-1], fr.a_o, cs[-1], w, r_cd[-1], v_cd[-1])
         ev1 = self._evaluate(y, fr1, ea)
-        f_ac1, _, f_cd1 = self._end_forces(y, fr1, ev1)
+        f_ac1, _, f_cd1 = self._end_forces(y, fr1, ev1, moment=False)
         self._y = y
         self._initialized = True
         eye = np.eye(3)
@@ -566,8 +605,8 @@ class ModalBeamCable(CableModel):
         strain = 0.5 * q @ self.stiffness_matrix @ q + 0.5 * self.joint_stiffness_Npm * gap @ gap
         rho_g = np.stack((self._xg + self._ga @ q[ia], self._gb @ q[iv], self._gb @ q[iw]), axis=1)
         rhod_g = np.stack((self._ga @ qd[ia], self._gb @ qd[iv], self._gb @ qd[iw]), axis=1)
-        v_g = fr.v_o + (np.cross(fr.w, rho_g) + rhod_g) @ fr.c
-        kin = 0.5 * m * np.einsum('g,gi,gi->', self._wg, v_g, v_g)
+        v_g = fr.v_o + (rho_g @ _skew(fr.w).T + rhod_g) @ fr.c
+        kin = 0.5 * m * float(self._wg @ (v_g * v_g).sum(axis=1))
         kin += 0.5 * self.polar_inertia_kgm * self.length_m * qd[it] @ self._si.rod_mass @ qd[it]
         return CableOutputs(points_ecef_m=ev['r_pts'], tension_aircraft_N=float(fr.c[0] @ f_ac),
                             tension_device_N=float(np.linalg.norm(ev['F_J'])), strain_energy_J=float(strain),
@@ -591,7 +630,7 @@ class ModalBeamCable(CableModel):
         else:
             raise ConfigError('modal_beam.outputs needs env before the first step/derivative')
         ev = self._evaluate(y, fr, ea)
-        f_ac, _, _ = self._end_forces(y, fr, ev)
+        f_ac, _, _ = self._end_forces(y, fr, ev, moment=False)
         return self._outputs_from(y, fr, ev, f_ac)
 
     # ------------------------------------------------------------------ analysis helpers (tests, docs)

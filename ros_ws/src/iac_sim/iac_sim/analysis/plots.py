@@ -17,7 +17,7 @@ from ..markers import LocalTangentPlane  # noqa: E402
 from .metrics import DEFLECTIONS, energy_residual, lv_cd_distance  # noqa: E402
 
 __all__ = ['plot_all', 'plot_cd_flight', 'plot_cable_deflections', 'plot_cable_tension', 'plot_formation',
-           'plot_vehicles', 'plot_trajectory', 'plot_energy', 'reference_plane', 'FIGURES']
+           'plot_vehicles', 'plot_trajectory', 'plot_energy', 'plot_comparison', 'plot_sweep', 'reference_plane', 'FIGURES']
 
 DPI = 110
 COLORS = {'lv': 'tab:red', 'ac': 'tab:blue', 'cd': 'tab:orange'}
@@ -266,3 +266,59 @@ def plot_all(bag, exc, out_dir):
         if p is not None:
             made[Path(p).name] = str(p)
     return made
+
+
+def plot_comparison(cmp, path, title='distributed vs monolithic reference'):
+    """Differences over time from :func:`.compare.compare_bags`: position and velocity per vehicle (log
+    scale) and the cable tension at both ends."""
+    fig, ax = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
+    for i, (n, d) in enumerate(cmp['vehicles'].items()):
+        c = _color(n, i)
+        ax[0].semilogy(d['t_s'], np.maximum(d['position_m'], 1e-12), color=c, label=n.upper())
+        ax[1].semilogy(d['t_s'], np.maximum(d['velocity_mps'], 1e-12), color=c, label=n.upper())
+    ax[0].set_ylabel('|r_dist - r_ref| [m]')
+    ax[1].set_ylabel('|v_dist - v_ref| [m/s]')
+    for c, d in cmp['cables'].items():
+        for k, ls in (('tension_aircraft_N', '-'), ('tension_device_N', '--')):
+            if k in d:
+                ax[2].plot(d['t_s'], d[k], ls=ls, label=f'{c} {k[:-2].replace("_", " ")}')
+    ax[2].set_ylabel('T_dist - T_ref [N]')
+    ax[2].set_xlabel('time t [s]')
+    for a in ax:
+        a.grid(True, alpha=0.3, which='both')
+        if a.get_legend_handles_labels()[0]:
+            a.legend(loc='best', fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def plot_sweep(rows, path, title='coupling error over the macro step'):
+    """rows: [{'macro_step_s', 'max_position_error_m', 'max_velocity_error_mps', 'max_tension_error_N'}]:
+    log-log plot with first- and second-order reference slopes."""
+    h = np.array([r['macro_step_s'] for r in rows], float)
+    fig, ax = plt.subplots(1, 1, figsize=(7, 5))
+    for k, lab, m in (('max_position_error_m', 'max position error [m]', 'o-'),
+                      ('max_velocity_error_mps', 'max velocity error [m/s]', 's-'),
+                      ('max_tension_error_N', 'max tension error [N]', '^-')):
+        e = np.array([r.get(k) if r.get(k) is not None else np.nan for r in rows], float)
+        if np.any(np.isfinite(e) & (e > 0)):
+            ax.loglog(h * 1e3, e, m, label=lab)
+    e0 = np.array([r.get('max_position_error_m') or np.nan for r in rows], float)
+    ok = np.isfinite(e0) & (e0 > 0)
+    if ok.sum() >= 2:
+        i = int(np.argmax(np.where(ok, h, -np.inf)))
+        hh = np.array([h[ok].min(), h[i]])
+        for p, ls in ((1, ':'), (2, '--')):
+            ax.loglog(hh * 1e3, e0[i] * (hh / h[i]) ** p, 'k' + ls, lw=0.8, label=f'order {p} slope')
+    ax.set_xlabel('macro step [ms]')
+    ax.set_ylabel('error (units in the legend)')
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(loc='best', fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
