@@ -101,6 +101,9 @@ def main(argv=None):
     d = s.get('lv_cd_distance')
     print(f'analyze_bag: {s["bag"]} ({s.get("scenario") or "?"}, {s.get("steps", 0)} steps, '
           f'vehicles {", ".join(s["vehicles"])})')
+    rs = s.get('run_status')
+    if rs:
+        print(f'  run status {rs["state"]}: {rs["message"]}')
     if d:
         print(f'  min LV-CD distance {d["min_m"]:.2f} m at t = {d["t_s"]:.2f} s')
     er = s.get('energy_residual')

@@ -5,8 +5,9 @@
         [--duration S] [--macro-step S] [--set key=value ...] [--sweep] [--steps-ms 5,10,20,50]
     .venv/bin/python scripts/compare_reference.py --reference-bag A --distributed-bag B [--out DIR]
 
-Runs ``scripts/run_sim.py --mode monolithic`` (the iac_core reference runner, no ROS) and ``--mode processes``
-(default; or ``single``) with the same scenario, overrides and macro step, reads both bags with rosbags and
+Runs ``scripts/run_sim.py --mode monolithic`` (the iac_core reference runner, no ROS; ``--reference-mode``
+picks another mode, e.g. ``single`` against ``processes`` as a determinism check: the difference must be 0) and
+``--mode processes`` (default; or ``single``) with the same scenario, overrides and macro step, reads both bags with rosbags and
 reports per vehicle the position and velocity differences |r_dist - r_ref|, |v_dist - v_ref| over time and the
 cable tension differences at both ends (max, final, RMS), with a plot (``comparison.png``).
 
@@ -14,7 +15,7 @@ cable tension differences at both ends (max, final, RMS), with a plot (``compari
 and the coupling error's observed order (pairwise ln(e2/e1)/ln(h2/h1) and the least-squares slope), and writes
 ``sweep.png`` and ``sweep.json``. Results go into docs/verification.md (filled in by hand).
 
-Output (``--out``, default build/compare/<scenario>): ``<tag>/monolithic`` and ``<tag>/<mode>`` run
+Output (``--out``, default build/compare/<scenario>): ``<tag>/<reference mode>`` and ``<tag>/<mode>`` run
 directories (bag, summary.json, logs), ``comparison[_<tag>].png``, ``compare.json``. A failing run or a
 missing/corrupt bag: one line on stderr and exit code 2 (1 when a run itself failed).
 """
@@ -35,7 +36,6 @@ RUN_SIM = ROOT / 'scripts' / 'run_sim.py'
 EXIT_BAD_INPUT = 2
 EXIT_RUN_FAILED = 1
 DEFAULT_SWEEP_MS = (5, 10, 20, 50)
-STATE_TOPICS_SUFFIX = ('/state',)
 
 
 class CompareError(Exception):
@@ -101,8 +101,8 @@ def compare_runs(ref_path, dist_path, out_dir, tag='', title=None):
     ref, dist = _read(ref_path), _read(dist_path)
     cmp = compare_bags(ref, dist)
     name = f'comparison{"_" + tag if tag else ""}.png'
-    plot_comparison(cmp, Path(out_dir) / name, title or f'{ref.scenario.get("name", "?")}: distributed vs '
-                                                         f'monolithic reference{" (" + tag + ")" if tag else ""}')
+    plot_comparison(cmp, Path(out_dir) / name, title or f'{ref.scenario.get("name", "?")}: {dist_path} vs '
+                                                         f'reference {ref_path}')
     cmp['figure'] = name
     return cmp
 
@@ -126,6 +126,8 @@ def main(argv=None):
     ap.add_argument('--scenario', help='scenario name (scenarios/<name>.yaml) or path')
     ap.add_argument('--out', help='output directory (default build/compare/<scenario>)')
     ap.add_argument('--mode', choices=('processes', 'single'), default='processes', help='distributed mode')
+    ap.add_argument('--reference-mode', choices=('monolithic', 'single', 'processes'), default='monolithic',
+                    help='mode of the reference run (default monolithic; single vs processes checks determinism)')
     ap.add_argument('--duration', type=float, help='override the scenario duration [s]')
     ap.add_argument('--macro-step', type=float, help='override the macro step [s] (single comparison)')
     ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE', help='scenario override')
@@ -180,10 +182,14 @@ def _main(a, ap):
     else:
         plan = [('run', a.macro_step)]
     rows = []
-    print(f'compare_reference: scenario {a.scenario}, distributed mode {a.mode}, output {out}', flush=True)
+    print(f'compare_reference: scenario {a.scenario}, {a.mode} vs reference {a.reference_mode}, output {out}',
+          flush=True)
     for tag, h in plan:
         d = out / tag
-        ref = run_sim(a.scenario, d / 'monolithic', 'monolithic', h, a.duration, a.set, None, a.timeout)
+        if a.reference_mode == a.mode:
+            ap.error(f'--reference-mode and --mode are both {a.mode}')
+        ref = run_sim(a.scenario, d / a.reference_mode, a.reference_mode, h, a.duration, a.set,
+                      None if a.reference_mode == 'monolithic' else a.domain_id, a.timeout)
         dist = run_sim(a.scenario, d / a.mode, a.mode, h, a.duration, a.set, a.domain_id, a.timeout)
         cmp = compare_runs(ref, dist, out, tag if a.sweep else '')
         if h is None:
@@ -193,14 +199,15 @@ def _main(a, ap):
                 h = None
         print_comparison(cmp, f'macro step {h * 1e3:g} ms:' if h else 'scenario macro step:')
         rows.append({'tag': tag, 'macro_step_s': h, 'reference': str(ref), 'distributed': str(dist), **_brief(cmp)})
-    result = {'scenario': a.scenario, 'mode': a.mode, 'overrides': a.set, 'duration_s': a.duration, 'runs': rows}
+    result = {'scenario': a.scenario, 'mode': a.mode, 'reference_mode': a.reference_mode, 'overrides': a.set,
+              'duration_s': a.duration, 'runs': rows}
     if a.sweep:
         from iac_sim.analysis.compare import observed_order
         from iac_sim.analysis.plots import plot_sweep
         h = [r['macro_step_s'] for r in rows]
         result['observed_order'] = {k: observed_order(h, [r[k] if r[k] is not None else float('nan') for r in rows])
                                     for k in ('max_position_error_m', 'max_velocity_error_mps', 'max_tension_error_N')}
-        plot_sweep(rows, out / 'sweep.png', f'{stem}: coupling error vs macro step ({a.mode} vs monolithic)')
+        plot_sweep(rows, out / 'sweep.png', f'{stem}: coupling error vs macro step ({a.mode} vs {a.reference_mode})')
         print('\nmacro step   max |dr| [m]   max |dv| [m/s]   max |dT| [N]')
         for r in rows:
             t = r['max_tension_error_N']

@@ -84,6 +84,26 @@ def test_skeleton_runs_across_processes_and_bag_decodes_with_rosbags_alone(proce
     assert list(env.requesters) == ['lv', 'ac', 'cd', 'cable'] and list(env.point_count) == [1, 1, 1, 21]
 
 
+def test_canonical_bytes_equal_what_dds_delivers_between_processes(processes_run):
+    """iac_sim.cdr.canonical(rclpy serialization) == the bytes a DDS reader in another process received
+    (the recorder's bytes in processes mode), for every message type of the run."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from iac_sim.cdr import canonical
+    from iac_sim.recorder import msg_class
+    out, _ = processes_run
+    checked = set()
+    with AnyReader([out / 'bag']) as r:
+        for c, _, raw in r.messages():
+            if c.topic in ('/sim/scenario', '/sim/version'):   # written by rosbags itself, not received
+                continue
+            cls = Clock if c.msgtype == 'rosgraph_msgs/msg/Clock' else msg_class(c.msgtype)
+            assert canonical(serialize_message(deserialize_message(raw, cls)), cls) == bytes(raw), c.topic
+            checked.add(c.msgtype)
+    assert len(checked) == 7
+
+
 def test_single_process_layout_records_identical_payloads(processes_run, tmp_path):
     """Determinism: same scenario, other process layout (all nodes in one process, in-process delivery)."""
     out_p, res_p = processes_run
@@ -123,3 +143,18 @@ def test_participant_error_stops_the_run_and_names_it(tmp_path):
     res = run(tmp_path, specs=specs, last_step=50, record=False)
     assert res['state'] == 'failed' and res['exit_code'] != 0
     assert 'lv' in res['message'] and 'step 3' in res['message'] and 'injected failure' in res['message']
+
+
+@pytest.mark.parametrize('participant, error', [('lv', ''), ('recorder', 'StateError: x'), ('abc', 'e'),
+                                                ('cable', ''), ('a' * 37, 'ü' * 5)])
+def test_struct_parsers_match_rclpy_serialization(participant, error):
+    """The fast tick/ack parsers against rclpy's own CDR serializer (the truth for the byte layout)."""
+    from rclpy.serialization import serialize_message
+
+    from iac_interfaces.msg import StepAck, StepTick
+    from iac_sim.lockstep import GOODBYE_STEP, parse_ack, parse_tick, time_msg
+    b = serialize_message(StepAck(stamp=time_msg(123456789012), step=GOODBYE_STEP, participant=participant,
+                                  error=error))
+    assert parse_ack(b) == (GOODBYE_STEP, participant, error)
+    b = serialize_message(StepTick(stamp=time_msg(70), step=7, t_ns=70, dt_ns=10, last_step=2**40))
+    assert parse_tick(b) == (7, 70, 10, 2**40)

@@ -19,7 +19,8 @@ from rosbags.highlevel import AnyReader
 
 from iac_core.errors import ConfigError
 from iac_sim import skeleton
-from iac_sim.recorder import parse_topic_entry, wire_form
+from iac_sim.cdr import canonical, padding_ranges
+from iac_sim.recorder import parse_topic_entry
 from iac_sim.supervisor import Supervisor, make_plan
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -125,8 +126,19 @@ def test_topic_entries_are_validated():
             parse_topic_entry(bad)
 
 
-def test_wire_form_pads_to_four_bytes_only():
-    """RTPS payload alignment: lengths become multiples of 4 with zero bytes; aligned payloads untouched."""
-    assert wire_form(b'\x00\x01\x00\x00ab') == b'\x00\x01\x00\x00ab\x00\x00'
-    aligned = b'\x00\x01\x00\x00abcd'
-    assert wire_form(aligned) is aligned
+def test_canonical_zeroes_exactly_the_padding():
+    """CDR (XCDR1) layout by hand for a StepAck with participant 'lv' and error 'x': Time 4..12, uint64 step
+    aligned to 8 relative to the header end -> 12..20, string length 20..24, 'lv\\0' 24..27, pad 27..28,
+    length 28..32, 'x\\0' 32..34; data end 34, padded to 36 as Fast DDS does between processes."""
+    from rclpy.serialization import serialize_message
+
+    from iac_interfaces.msg import StepAck
+    from iac_sim.lockstep import time_msg
+    clean = serialize_message(StepAck(stamp=time_msg(5), step=9, participant='lv', error='x'))
+    pads, end = padding_ranges(clean, StepAck)
+    assert pads == [(27, 28)] and end == 34
+    dirty = bytearray(clean)
+    dirty[27] = 0xAB                       # what an uninitialized heap buffer may hold
+    out = canonical(bytes(dirty), StepAck)
+    assert out == bytes(clean[:27]) + b'\x00' + bytes(clean[28:34]) + b'\x00\x00'
+    assert canonical(out, StepAck) == out  # idempotent

@@ -44,7 +44,8 @@ def aircraft(t=0.0, v_ned=(0.0, 0.0, 0.0), r0=R0, c_body_from_ned=np.eye(3), ome
 class PointMassDevice:
     """A point-mass CD integrated with the cable impedance over each macro step (see module docstring)."""
 
-    def __init__(self, mass_kg, r_ecef_m, v_ecef_mps, g_ecef_mps2, f_ext=None, n_inner=4):
+    def __init__(self, mass_kg, r_ecef_m, v_ecef_mps, g_ecef_mps2, f_ext=None, n_inner=4, scheme='trapezoid'):
+        self.scheme = scheme
         self.m = float(mass_kg)
         self.r = np.array(r_ecef_m, dtype=float)
         self.v = np.array(v_ecef_mps, dtype=float)
@@ -68,10 +69,14 @@ class PointMassDevice:
             tau = j * h
             f0 = imp(tau, np.concatenate((r, v))) + self.f_ext(r, v) + m * self.g
             a1 = imp.affine_part(tau + h) + self.f_ext(r, v) + m * self.g   # explicit F_ext
-            lhs = m * eye - 0.5 * h * c - 0.25 * h * h * k
-            rhs = m * v + 0.5 * h * f0 + 0.5 * h * (a1 + k @ (r + 0.5 * h * v))
-            v1 = np.linalg.solve(lhs, rhs)
-            r = r + 0.5 * h * (v + v1)
+            if self.scheme == 'trapezoid':
+                lhs = m * eye - 0.5 * h * c - 0.25 * h * h * k
+                rhs = m * v + 0.5 * h * f0 + 0.5 * h * (a1 + k @ (r + 0.5 * h * v))
+                v1 = np.linalg.solve(lhs, rhs)
+                r = r + 0.5 * h * (v + v1)
+            else:   # backward Euler: m v1 = m v + h (a1 + K (r + h v1) + C v1)
+                v1 = np.linalg.solve(m * eye - h * c - h * h * k, m * v + h * (a1 + k @ r))
+                r = r + h * v1
             v = v1
         self.r, self.v = r, v
         self.a = (imp(dt, np.concatenate((r, v))) + self.f_ext(r, v)) / m + self.g

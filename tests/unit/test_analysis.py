@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import yaml
 
+from iac_core.errors import ConfigError
 from iac_core.gravity import CentralGravity
 from iac_core.constants import OMEGA_EARTH_RADPS
 from iac_sim.analysis import BagError, read_bag
@@ -189,6 +190,8 @@ import iac_sim.analysis.bagio as b
 import iac_sim.analysis.bagio
 b.interface_msg_dirs = lambda: []        # no fallback to the repository's .msg files either
 bag = b.read_bag({str(p)!r})
+from iac_sim.analysis import metrics, plots      # the whole analysis (figures included) is ROS-free
+metrics.summarize(bag)
 assert not any(m.split('.')[0] in BLOCK for m in sys.modules), [m for m in sys.modules if m.split('.')[0] in BLOCK]
 print(len(bag['/cd/state']), bag['/sensors/lv_cd_distance']['distance'].min())
 '''
@@ -207,6 +210,8 @@ def test_summary_of_synthetic_bag(synth):
     assert d['min_m'] == pytest.approx(tr.d0_m, rel=1e-12)
     assert d['t_s'] == pytest.approx(tr.t_min_s, abs=1e-9)
     assert d['source'] == '/sensors/lv_cd_distance'
+    assert s['run_status'] == {'state': 'DONE', 'message': 'done', 'step': tr.t_s.size - 1,
+                               'sim_time_s': tr.duration_s}
     # excitations from the stored scenario
     assert [e['t_s'] for e in s['excitations']] == list(tr.t_exc_s)
     # max deflections equal the generated signal's
@@ -337,3 +342,66 @@ def test_env_var_house_rule_in_scripts():
         text = (REPO / 'scripts' / s).read_text()
         assert "os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'" in text, s
         assert text.index('ROS_AUTOMATIC_DISCOVERY_RANGE') < text.index('import argparse'), s
+
+
+# ------------------------------------------------------------------------------------------ reference comparison
+def test_observed_order_of_power_laws():
+    """e = C h^p gives order p exactly (pairwise and fitted), whatever the order of the inputs."""
+    from iac_sim.analysis.compare import observed_order
+    h = [0.05, 0.005, 0.02, 0.01]
+    for p in (1.0, 2.0):
+        o = observed_order(h, [3.0 * x ** p for x in h])
+        assert o['h'] == sorted(h)
+        assert o['pairwise'] == pytest.approx([p] * 3, rel=1e-12)
+        assert o['fit'] == pytest.approx(p, rel=1e-12)
+    o = observed_order([0.01, 0.02, 0.05], [0.0, 1e-3, 4e-3])       # a zero error: no order for that pair
+    assert o['pairwise'][0] is None and o['pairwise'][1] == pytest.approx(math.log(4) / math.log(2.5))
+    with pytest.raises(ConfigError, match='observed_order'):
+        observed_order([0.01], [1.0])
+
+
+def test_compare_bags_known_offsets(tmp_path):
+    """Two synthetic runs differing by 1 m in the CD's (and the LV's) trail distance and by 100 N in the CD-end
+    tension: the comparison returns exactly those (AC identical)."""
+    from iac_sim.analysis.compare import compare_bags
+    base = dict(duration_s=3.0)
+    write_synthetic_bag(tmp_path / 'ref', SyntheticTruth(**base))
+    write_synthetic_bag(tmp_path / 'dist', SyntheticTruth(**base, behind_m=251.0, tension_cd_N=25100.0))
+    c = compare_bags(read_bag(tmp_path / 'ref'), read_bag(tmp_path / 'dist'))
+    # positions of ~6.4e6 m: the difference of two float64 ECEF points is exact to ~1e-9 m
+    np.testing.assert_allclose(c['vehicles']['cd']['position_m'], 1.0, atol=1e-6)
+    np.testing.assert_allclose(c['vehicles']['lv']['position_m'], 1.0, atol=1e-6)
+    assert np.all(c['vehicles']['ac']['position_m'] == 0.0)
+    assert np.all(c['vehicles']['cd']['velocity_mps'] == 0.0)
+    assert c['cables']['cable']['stats']['tension_device_N']['max'] == pytest.approx(100.0, rel=1e-12)
+    assert c['cables']['cable']['stats']['tension_aircraft_N']['max'] == 0.0
+    assert c['summary']['max_position_error_m'] == pytest.approx(1.0, abs=1e-6)
+    assert c['summary']['common_steps'] == SyntheticTruth(**base).t_s.size
+
+
+def test_compare_reference_on_existing_bags(tmp_path):
+    base = dict(duration_s=2.0)
+    write_synthetic_bag(tmp_path / 'ref', SyntheticTruth(**base))
+    write_synthetic_bag(tmp_path / 'dist', SyntheticTruth(**base, behind_m=252.0))
+    out = tmp_path / 'cmp'
+    r = subprocess.run([PY, str(REPO / 'scripts' / 'compare_reference.py'), '--reference-bag', str(tmp_path / 'ref'),
+                        '--distributed-bag', str(tmp_path / 'dist'), '--out', str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert (out / 'comparison.png').stat().st_size > 10_000
+    j = json.loads((out / 'compare.json').read_text())
+    assert j['runs'][0]['max_position_error_m'] == pytest.approx(2.0, abs=1e-6)
+    r = subprocess.run([PY, str(REPO / 'scripts' / 'compare_reference.py'), '--reference-bag', str(tmp_path / 'no'),
+                        '--distributed-bag', str(tmp_path / 'dist'), '--out', str(out)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and r.stderr.count('\n') == 1 and 'no such bag' in r.stderr
+
+
+def test_plot_sweep_and_comparison_write_pngs(tmp_path, synth):
+    from iac_sim.analysis.compare import compare_bags
+    from iac_sim.analysis.plots import plot_comparison, plot_sweep
+    _, _, bag = synth
+    rows = [{'macro_step_s': h, 'max_position_error_m': 3.0 * h ** 2, 'max_velocity_error_mps': h,
+             'max_tension_error_N': None} for h in (0.005, 0.01, 0.02, 0.05)]
+    for p in (plot_sweep(rows, tmp_path / 's.png'), plot_comparison(compare_bags(bag, bag), tmp_path / 'c.png')):
+        assert Path(p).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

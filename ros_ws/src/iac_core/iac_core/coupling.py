@@ -54,3 +54,19 @@ class ImpedanceForce:
         r_ref, v_ref = self.reference(tau_s)
         return (self.f0_ecef_N + self.fdot_ecef_Nps * tau_s + self.stiffness_Npm @ (x[:3] - r_ref)
                 + self.damping_Nspm @ (x[3:] - v_ref))
+
+    def _float_function(self):
+        """``f(tau, x) -> (fx, fy, fz)`` on Python floats (x: a sequence of 6 floats): the formula of ``__call__``
+        with the same operations in the same order, for the RK4 stages of ``dynamics.step`` (numpy calls on
+        3-vectors cost more than the arithmetic). Agreement with ``__call__``: tests/unit/test_fast_paths.py."""
+        f0, fd, r0, v0, a0 = (np.asarray(a, dtype=float).reshape(3).tolist() for a in (
+            self.f0_ecef_N, self.fdot_ecef_Nps, self.r0_ecef_m, self.v0_ecef_mps, self.a0_ecef_mps2))
+        k = np.asarray(self.stiffness_Npm, dtype=float).reshape(3, 3).tolist()
+        c = np.asarray(self.damping_Nspm, dtype=float).reshape(3, 3).tolist()
+
+        def f(tau_s, x):
+            dr = [x[i] - (r0[i] + v0[i] * tau_s + 0.5 * a0[i] * tau_s * tau_s) for i in range(3)]
+            dv = [x[3 + i] - (v0[i] + a0[i] * tau_s) for i in range(3)]
+            return tuple(f0[i] + fd[i] * tau_s + (k[i][0] * dr[0] + k[i][1] * dr[1] + k[i][2] * dr[2])
+                         + (c[i][0] * dv[0] + c[i][1] * dv[1] + c[i][2] * dv[2]) for i in range(3))
+        return f

@@ -43,7 +43,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .constants import G0_MPS2, WGS84_A_M, WGS84_B_M, WGS84_E2
-from .coupling import ImpedanceForce
+from .coupling import ConstantForce, ImpedanceForce
 from .earth import flight_path_angles, geocentric_from_ecef
 from .errors import StateError
 
@@ -51,14 +51,19 @@ STIFF_LIMIT = 1.0
 _V_MIN_MPS = 1e-6     # below this airspeed there is no aerodynamic force (and alpha = beta = 0)
 
 
-def dcm_body_from_ned(psi_rad, theta_rad, phi_rad=0.0):
-    """3-2-1 (yaw psi, pitch theta, roll phi) rotation: v_body = C @ v_ned (Stevens & Lewis eq. 1.3-20)."""
+def _dcm_body_from_ned_rows(psi_rad, theta_rad, phi_rad=0.0):
+    """Rows of :func:`dcm_body_from_ned` as tuples of Python floats."""
     cps, sps = math.cos(psi_rad), math.sin(psi_rad)
     cth, sth = math.cos(theta_rad), math.sin(theta_rad)
     cph, sph = math.cos(phi_rad), math.sin(phi_rad)
-    return np.array([[cth * cps, cth * sps, -sth],
-                     [sph * sth * cps - cph * sps, sph * sth * sps + cph * cps, sph * cth],
-                     [cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth]])
+    return ((cth * cps, cth * sps, -sth),
+            (sph * sth * cps - cph * sps, sph * sth * sps + cph * cps, sph * cth),
+            (cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth))
+
+
+def dcm_body_from_ned(psi_rad, theta_rad, phi_rad=0.0):
+    """3-2-1 (yaw psi, pitch theta, roll phi) rotation: v_body = C @ v_ned (Stevens & Lewis eq. 1.3-20)."""
+    return np.array(_dcm_body_from_ned_rows(psi_rad, theta_rad, phi_rad))
 
 
 def dcm_body_from_wind(alpha_rad, beta_rad):
@@ -88,21 +93,26 @@ def _cross(a, b):
 
 
 def _wind_axes(vair, vmag, c_ne, mu):
-    """(x_w, y_w, z_w, y_w0, z_w0) as tuples in ECEF for a banked wind frame."""
+    """(x_w, y_w, z_w, y_w0, z_w0) as tuples in ECEF for a banked wind frame (``c_ne``: rows of C_ned_from_ecef)."""
     xw = (vair[0] / vmag, vair[1] / vmag, vair[2] / vmag)
-    zn = (c_ne[2, 0], c_ne[2, 1], c_ne[2, 2])
-    y0 = _unit_cross(zn, xw)
+    y0 = _unit_cross(c_ne[2], xw)      # z_ned x x_w
     if y0 is None:                     # vertical flight: use local east as the reference
-        y0 = (c_ne[1, 0], c_ne[1, 1], c_ne[1, 2])
+        e = c_ne[1]
+        y0 = (e[0], e[1], e[2])
     z0 = _cross(xw, y0)
     cm, sm = math.cos(mu), math.sin(mu)
-    yw = tuple(cm * y0[k] + sm * z0[k] for k in range(3))
-    zw = tuple(-sm * y0[k] + cm * z0[k] for k in range(3))
+    yw = (cm * y0[0] + sm * z0[0], cm * y0[1] + sm * z0[1], cm * y0[2] + sm * z0[2])
+    zw = (-sm * y0[0] + cm * z0[0], -sm * y0[1] + cm * z0[1], -sm * y0[2] + cm * z0[2])
     return xw, yw, zw, y0, z0
 
 
-def _forces(v_list, vehicle, cmd, rho, a_sound, wind, c_ne, full=False):
-    """Aerodynamic + thrust force in ECEF [N] (tuple) from one point's environment; ``full``: also a dict of details."""
+def _forces(v_list, vehicle, cmd, rho, a_sound, wind, c_ne, full=False, c_bn=None):
+    """Aerodynamic + thrust force in ECEF [N] (tuple) from one point's environment; ``full``: also a dict of details.
+
+    Scalar code on Python floats (numpy calls on 3-vectors cost more than the arithmetic). ``c_ne``: C_ned_from_ecef
+    (3x3 array or rows of floats); ``c_bn``: rows of the aircraft's C_body_from_ned if already known (per step)."""
+    if isinstance(c_ne, np.ndarray):
+        c_ne = c_ne.tolist()
     vair = (v_list[0] - wind[0], v_list[1] - wind[1], v_list[2] - wind[2])
     vmag = math.sqrt(vair[0] * vair[0] + vair[1] * vair[1] + vair[2] * vair[2])
     qs = 0.5 * rho * vmag * vmag * vehicle.reference_area_m2
@@ -114,44 +124,60 @@ def _forces(v_list, vehicle, cmd, rho, a_sound, wind, c_ne, full=False):
         if vmag > _V_MIN_MPS:
             xw, yw, zw, y0, z0 = _wind_axes(vair, vmag, c_ne, mu)
             fx, fy, fz = -qs * cd, qs * cy, -qs * cl
-            f = tuple(fx * xw[k] + fy * yw[k] + fz * zw[k] for k in range(3))
+            f = (fx * xw[0] + fy * yw[0] + fz * zw[0], fx * xw[1] + fy * yw[1] + fz * zw[1],
+                 fx * xw[2] + fy * yw[2] + fz * zw[2])
         else:
             f = (0.0, 0.0, 0.0)
         if not full:
             return f
         thrust = 0.0
-        c_be = None
         if vmag > _V_MIN_MPS:
             c_we = np.array((xw, yw, zw))
             c_be = dcm_body_from_wind(alpha, beta) @ c_we
         else:
-            c_be = c_ne.copy()
-            xw, yw, zw, y0, z0 = tuple(c_ne[0]), tuple(c_ne[1]), tuple(c_ne[2]), tuple(c_ne[1]), tuple(c_ne[2])
+            c_be = np.array(c_ne)
+            xw, yw, zw = tuple(c_ne[0]), tuple(c_ne[1]), tuple(c_ne[2])
     else:
-        c_bn = dcm_body_from_ned(cmd.psi_rad, cmd.theta_rad, 0.0)
-        c_be = c_bn @ c_ne
+        if c_bn is None:
+            c_bn = _dcm_body_from_ned_rows(cmd.psi_rad, cmd.theta_rad, 0.0)
+        n0, n1, n2 = c_ne
+        b0, b1, b2 = c_bn
+        # air velocity in NED, then in body axes (C_be = C_bn C_ne)
+        vn = (n0[0] * vair[0] + n0[1] * vair[1] + n0[2] * vair[2], n1[0] * vair[0] + n1[1] * vair[1] + n1[2] * vair[2],
+              n2[0] * vair[0] + n2[1] * vair[1] + n2[2] * vair[2])
         if vmag > _V_MIN_MPS:
-            vb = c_be @ np.array(vair)
-            alpha = math.atan2(vb[2], vb[0])
-            beta = math.asin(max(-1.0, min(1.0, vb[1] / vmag)))
+            vb0 = b0[0] * vn[0] + b0[1] * vn[1] + b0[2] * vn[2]
+            vb1 = b1[0] * vn[0] + b1[1] * vn[1] + b1[2] * vn[2]
+            vb2 = b2[0] * vn[0] + b2[1] * vn[1] + b2[2] * vn[2]
+            alpha = math.atan2(vb2, vb0)
+            beta = math.asin(max(-1.0, min(1.0, vb1 / vmag)))
         else:
             alpha = beta = 0.0
         co = vehicle.aero.coefficients(alpha, mach, beta)
         cl, cd, cy = co.CL, co.CD * cmd.c_a, co.CY
         thrust = cmd.throttle * vehicle.propulsion.max_thrust_N(rho, mach)
-        c_bw = dcm_body_from_wind(alpha, beta)
-        fb = c_bw @ np.array((-qs * cd, qs * cy, -qs * cl))
-        fb[0] += thrust
-        f = tuple((c_be.T @ fb).tolist())
+        # body force C_bw [-D, Y, -L] + [T, 0, 0] (C_bw of dcm_body_from_wind), then to NED (C_bn^T), ECEF (C_ne^T)
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        cb, sb = math.cos(beta), math.sin(beta)
+        fw0, fw1, fw2 = -qs * cd, qs * cy, -qs * cl
+        fb0 = ca * cb * fw0 + -ca * sb * fw1 + -sa * fw2 + thrust
+        fb1 = sb * fw0 + cb * fw1
+        fb2 = sa * cb * fw0 + -sa * sb * fw1 + ca * fw2
+        fn0 = b0[0] * fb0 + b1[0] * fb1 + b2[0] * fb2
+        fn1 = b0[1] * fb0 + b1[1] * fb1 + b2[1] * fb2
+        fn2 = b0[2] * fb0 + b1[2] * fb1 + b2[2] * fb2
+        f = (n0[0] * fn0 + n1[0] * fn1 + n2[0] * fn2, n0[1] * fn0 + n1[1] * fn1 + n2[1] * fn2,
+             n0[2] * fn0 + n1[2] * fn1 + n2[2] * fn2)
         if not full:
             return f
-        c_we = c_bw.T @ c_be
+        c_be = np.array(c_bn) @ np.array(c_ne)
+        c_we = dcm_body_from_wind(alpha, beta).T @ c_be
         xw, yw, zw = tuple(c_we[0]), tuple(c_we[1]), tuple(c_we[2])
         if vmag > _V_MIN_MPS:
             _, _, _, y0, z0 = _wind_axes(vair, vmag, c_ne, 0.0)
             mu = math.atan2(-float(np.dot(zw, y0)), float(np.dot(zw, z0)))
         else:
-            y0, z0, mu = yw, zw, 0.0
+            mu = 0.0
     details = dict(airspeed_mps=vmag, mach=mach, dynamic_pressure_Pa=qs / vehicle.reference_area_m2,
                    alpha_rad=alpha, beta_rad=beta, mu_rad=mu, CL=cl, CD=cd, CY=cy,
                    lift_N=qs * cl, drag_N=qs * cd, side_force_N=qs * cy, thrust_N=thrust,
@@ -168,25 +194,70 @@ def _ext_force(f_ext, tau, x):
     return f_ext
 
 
+def _ext_force_function(f_ext):
+    """``f_ext`` as None or a function (tau, x (6 floats)) -> 3 numbers, resolved once per step."""
+    if f_ext is None:
+        return None
+    if type(f_ext) is ImpedanceForce:
+        return f_ext._float_function()
+    if type(f_ext) is ConstantForce:
+        fc = np.asarray(f_ext.f_ecef_N, dtype=float).tolist()
+        return lambda tau, x: fc
+    if callable(f_ext):
+        return lambda tau, x: f_ext(tau, np.array(x))
+    fc = np.asarray(f_ext, dtype=float).tolist()
+    return lambda tau, x: fc
+
+
 def _point(es, i=0):
     return (float(es.density_kgpm3[i]), float(es.speed_of_sound_mps[i]), es.wind_ecef_mps[i].tolist(),
             es.dcm_ned_from_ecef[i], es.gravity_ecef_mps2[i])
 
 
-def _accel(x, vehicle, cmd, env, f_ext, tau):
-    es = env.sample(x[:3])
-    rho, a_s, wind, c_ne, g = _point(es)
-    v = x[3:].tolist()
-    f = _forces(v, vehicle, cmd, rho, a_s, wind, c_ne)
-    fe = _ext_force(f_ext, tau, x)
+def _env_point_function(env):
+    """r (3 floats) -> (density, speed of sound, wind (3), C_ned_from_ecef rows, gravity (3)) as Python floats.
+
+    An environment may provide ``_point_values(r)`` doing exactly this (``LinearizedEnvironment``: a scalar
+    evaluation of its expansion); otherwise one ``env.sample`` call per evaluation."""
+    fast = getattr(env, '_point_values', None)
+    if fast is not None:
+        return fast
+
+    def point(r):
+        es = env.sample(np.array(r))
+        return (float(es.density_kgpm3[0]), float(es.speed_of_sound_mps[0]), es.wind_ecef_mps[0].tolist(),
+                np.asarray(es.dcm_ned_from_ecef[0]).tolist(), es.gravity_ecef_mps2[0].tolist())
+    return point
+
+
+def _accel_function(vehicle, cmd, env, f_ext):
+    """acc(tau, x) -> (ax, ay, az) [m/s^2] for a state x of 6 Python floats at stage time tau, with the per-step
+    constants (mass, rotation rate, an aircraft's C_body_from_ned, the environment access, the external force's
+    form) resolved once. ``cmd`` must already be validated and saturated."""
     m = vehicle.mass_kg
-    w = env.omega_ecef_radps[2]
-    ax = f[0] / m + g[0] + 2.0 * w * v[1]
-    ay = f[1] / m + g[1] - 2.0 * w * v[0]
-    az = f[2] / m + g[2]
-    if fe is not None:
-        return np.array((ax + fe[0] / m, ay + fe[1] / m, az + fe[2] / m))
-    return np.array((ax, ay, az))
+    w = float(env.omega_ecef_radps[2])
+    point = _env_point_function(env)
+    c_bn = _dcm_body_from_ned_rows(cmd.psi_rad, cmd.theta_rad, 0.0) if vehicle.kind != 'glider' else None
+    ext = _ext_force_function(f_ext)
+
+    def acc(tau, x):
+        rho, a_s, wind, c_ne, g = point(x[:3])
+        v = x[3:]
+        f = _forces(v, vehicle, cmd, rho, a_s, wind, c_ne, c_bn=c_bn)
+        ax = f[0] / m + g[0] + 2.0 * w * v[1]
+        ay = f[1] / m + g[1] - 2.0 * w * v[0]
+        az = f[2] / m + g[2]
+        if ext is None:
+            return (ax, ay, az)
+        fe = ext(tau, x)
+        if fe is None:
+            return (ax, ay, az)
+        return (ax + fe[0] / m, ay + fe[1] / m, az + fe[2] / m)
+    return acc
+
+
+def _accel(x, vehicle, cmd, env, f_ext, tau):
+    return np.array(_accel_function(vehicle, cmd, env, f_ext)(tau, np.asarray(x, dtype=float).tolist()))
 
 
 def prepare_command(vehicle, command):
@@ -204,25 +275,37 @@ def state_derivative(t, x, vehicle, command, env, f_ext=None, tau=0.0):
 
 
 def _check_state(x, vehicle, t):
-    if not np.all(np.isfinite(x)):
-        raise StateError(f'vehicle {vehicle.name}: state became non-finite at t = {t:.6g} s: {np.asarray(x).tolist()}')
+    """StateError unless every entry of x (array or list of floats) is finite."""
+    xl = x.tolist() if isinstance(x, np.ndarray) else x
+    if not all(map(math.isfinite, xl)):
+        raise StateError(f'vehicle {vehicle.name}: state became non-finite at t = {t:.6g} s: {list(xl)}')
+
+
+def _axpy(a, h, k):
+    """[a_i + h k_i] on Python floats."""
+    return [ai + h * ki for ai, ki in zip(a, k)]
 
 
 def _rk4(t, dt, x, vehicle, cmd, env, f_ext):
+    """Classical RK4 on Python floats (x: (6,) array; returns a (6,) array); ``cmd`` already validated."""
+    acc = _accel_function(vehicle, cmd, env, f_ext)
+    x0 = x.tolist()
+    r0, v0 = x0[:3], x0[3:]
     h2 = 0.5 * dt
-    k1v = _accel(x, vehicle, cmd, env, f_ext, 0.0)
-    k1r = x[3:]
-    x2 = np.concatenate((x[:3] + h2 * k1r, x[3:] + h2 * k1v))
-    k2v = _accel(x2, vehicle, cmd, env, f_ext, h2)
+    k1v = acc(0.0, x0)
+    k1r = v0
+    x2 = _axpy(r0, h2, k1r) + _axpy(v0, h2, k1v)
+    k2v = acc(h2, x2)
     k2r = x2[3:]
-    x3 = np.concatenate((x[:3] + h2 * k2r, x[3:] + h2 * k2v))
-    k3v = _accel(x3, vehicle, cmd, env, f_ext, h2)
+    x3 = _axpy(r0, h2, k2r) + _axpy(v0, h2, k2v)
+    k3v = acc(h2, x3)
     k3r = x3[3:]
-    x4 = np.concatenate((x[:3] + dt * k3r, x[3:] + dt * k3v))
-    k4v = _accel(x4, vehicle, cmd, env, f_ext, dt)
+    x4 = _axpy(r0, dt, k3r) + _axpy(v0, dt, k3v)
+    k4v = acc(dt, x4)
     k4r = x4[3:]
     s6 = dt / 6.0
-    return np.concatenate((x[:3] + s6 * (k1r + 2.0 * (k2r + k3r) + k4r), x[3:] + s6 * (k1v + 2.0 * (k2v + k3v) + k4v)))
+    return np.array([a + s6 * (k1 + 2.0 * (k2 + k3) + k4) for a, k1, k2, k3, k4 in
+                     zip(x0, k1r + list(k1v), k2r + list(k2v), k3r + list(k3v), k4r + list(k4v))])
 
 
 def rk4_step(t, dt, x, vehicle, command, env, f_ext=None):
@@ -275,21 +358,21 @@ def _splitting_step(t, dt, x, vehicle, cmd, env, imp):
     z = s_step(z, c0, c1)
     # N: r frozen at r0 + z[:3]; v' = non-stiff acceleration (one environment sample), RK4 in v
     r_mid = r0 + z[:3]
-    es = env.sample(r_mid)
-    rho, a_s, wind, c_ne, g = _point(es)
-    w = env.omega_ecef_radps[2]
+    rho, a_s, wind, c_ne, g = _env_point_function(env)(r_mid.tolist())
+    w = float(env.omega_ecef_radps[2])
+    c_bn = _dcm_body_from_ned_rows(cmd.psi_rad, cmd.theta_rad, 0.0) if vehicle.kind != 'glider' else None
 
-    def acc(v):
-        vl = v.tolist()
-        f = _forces(vl, vehicle, cmd, rho, a_s, wind, c_ne)
-        return np.array((f[0] / m + g[0] + 2.0 * w * vl[1], f[1] / m + g[1] - 2.0 * w * vl[0], f[2] / m + g[2]))
+    def acc(vl):
+        f = _forces(vl, vehicle, cmd, rho, a_s, wind, c_ne, c_bn=c_bn)
+        return (f[0] / m + g[0] + 2.0 * w * vl[1], f[1] / m + g[1] - 2.0 * w * vl[0], f[2] / m + g[2])
 
-    v = z[3:]
+    v = z[3:].tolist()
     k1 = acc(v)
-    k2 = acc(v + 0.5 * dt * k1)
-    k3 = acc(v + 0.5 * dt * k2)
-    k4 = acc(v + dt * k3)
-    z[3:] = v + dt / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+    k2 = acc(_axpy(v, 0.5 * dt, k1))
+    k3 = acc(_axpy(v, 0.5 * dt, k2))
+    k4 = acc(_axpy(v, dt, k3))
+    s6 = dt / 6.0
+    z[3:] = [vi + s6 * (a + 2.0 * (b + c) + d) for vi, a, b, c, d in zip(v, k1, k2, k3, k4)]
     z = s_step(z, c1, c2)
     return np.concatenate((r0 + z[:3], z[3:]))
 

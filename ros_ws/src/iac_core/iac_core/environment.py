@@ -15,6 +15,7 @@ derivatives (gravity gradient tensor, altitude derivatives of the atmosphere) an
 :class:`LinearizedEnvironment` evaluates the first-order Taylor expansion about that reference point, so
 the error of the environment seen inside the macro step is O(|dr|^2) instead of O(|dr|).
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -178,6 +179,22 @@ class Environment:
         return smp, EnvGradients(grad, grad_g, *ders)
 
 
+#: Order of the scalar outputs of the first-order expansion (LinearizedEnvironment): geodetic lat, lon, alt,
+#: gravitation (3), gravity (3), then the atmosphere fields of ``_ATM_FIELDS``.
+_LIN_LAT, _LIN_LON, _LIN_ALT, _LIN_GRAV, _LIN_GRAVITY, _LIN_ATM = 0, 1, 2, 3, 6, 9
+_LIN_SIZE = 14
+_ATM_GRADIENT_FIELDS = ('d_temperature_d_alt_Kpm', 'd_pressure_d_alt_Papm', 'd_density_d_alt_kgpm4',
+                        'd_speed_of_sound_d_alt_ps', 'd_dynamic_viscosity_d_alt_Paspm')
+
+
+def _finite3(value):
+    """value as a float array of shape (3,) if it is 3 finite numbers, else None."""
+    a = np.asarray(value, dtype=float).reshape(-1)
+    if a.shape != (3,):
+        return None
+    return a if all(map(math.isfinite, a.tolist())) else None
+
+
 class LinearizedEnvironment:
     """First-order Taylor expansion of an Environment about one reference point (distributed runtime).
 
@@ -188,6 +205,11 @@ class LinearizedEnvironment:
       latitude/longitude ``lat_ref + dn/(R_M + h)``, ``lon_ref + de/((R_N + h) cos lat_ref)``;
     * each atmosphere quantity ``X = X_ref + dX/dalt (alt - alt_ref)``;
     * wind and the NED dcm held at the reference values.
+
+    All of these are affine in ``d = r - r_ref``: the constructor folds them into one table,
+    ``X_k(r) = X_k,ref + (J_0k d_0 + J_1k d_1 + J_2k d_2)`` for the 14 scalar outputs (lat, lon, alt, gravitation,
+    gravity, the 5 atmosphere fields), which ``sample`` evaluates elementwise (and, for one point, on Python
+    floats with the same operations in the same order, so both give identical numbers).
 
     The error against the full Environment is O(|r - r_ref|^2) (second-order small: the curvature of the
     ellipsoid, of the gravity field and of the atmosphere's profile); tested in test_environment.py.
@@ -201,11 +223,11 @@ class LinearizedEnvironment:
         if len(sample) != 1 or len(gradients) != 1:
             raise ConfigError(f'LinearizedEnvironment needs a sample and gradients of length 1, got '
                               f'{len(sample)} and {len(gradients)} (use .point(i))')
-        r_ref = np.asarray(r_ref_ecef_m, dtype=float).reshape(-1)
-        if r_ref.shape != (3,) or not np.all(np.isfinite(r_ref)):
+        r_ref = _finite3(r_ref_ecef_m)
+        if r_ref is None:
             raise ConfigError(f'LinearizedEnvironment.r_ref_ecef_m must be 3 finite numbers, got {r_ref_ecef_m!r}')
-        w = np.asarray(omega_ecef_radps, dtype=float).reshape(-1)
-        if w.shape != (3,) or not np.all(np.isfinite(w)):
+        w = _finite3(omega_ecef_radps)
+        if w is None:
             raise ConfigError(f'LinearizedEnvironment.omega_ecef_radps must be 3 finite numbers, got '
                               f'{omega_ecef_radps!r}')
         if not (np.isfinite(max_displacement_m) and max_displacement_m > 0):
@@ -216,45 +238,97 @@ class LinearizedEnvironment:
         self.omega_ecef_radps = w
         self.earth_rotation = bool(np.any(w != 0.0)) if earth_rotation is None else bool(earth_rotation)
         self.max_displacement_m = float(max_displacement_m)
-        self._c = np.asarray(sample.dcm_ned_from_ecef, dtype=float)[0]
+        c = np.array(sample.dcm_ned_from_ecef, dtype=float).reshape(3, 3)
+        self._c = c
         lat0 = float(sample.lat_rad[0])
         h0 = float(sample.alt_m[0])
-        s = np.sin(lat0)
-        wq = np.sqrt(1.0 - WGS84_E2 * s * s)
+        s = math.sin(lat0)
+        wq = math.sqrt(1.0 - WGS84_E2 * s * s)
         self._rm = WGS84_A_M * (1.0 - WGS84_E2) / wq**3 + h0
-        self._rn = (WGS84_A_M / wq + h0) * np.cos(lat0)
+        self._rn = (WGS84_A_M / wq + h0) * math.cos(lat0)
+        g = gradients
+        base = np.empty(_LIN_SIZE)
+        base[_LIN_LAT], base[_LIN_LON], base[_LIN_ALT] = lat0, float(sample.lon_rad[0]), h0
+        base[_LIN_GRAV:_LIN_GRAV + 3] = np.asarray(sample.gravitation_ecef_mps2, dtype=float).reshape(3)
+        base[_LIN_GRAVITY:_LIN_GRAVITY + 3] = np.asarray(sample.gravity_ecef_mps2, dtype=float).reshape(3)
+        base[_LIN_ATM:] = [float(getattr(sample, f)[0]) for f in _ATM_FIELDS]
+        d_alt = np.array([float(getattr(g, f)[0]) for f in _ATM_GRADIENT_FIELDS])
+        jac = np.empty((3, _LIN_SIZE))                   # jac[j, k] = d X_k / d r_j
+        jac[:, _LIN_LAT] = c[0] / self._rm               # d lat = d_north / (R_M + h)
+        jac[:, _LIN_LON] = c[1] / self._rn               # d lon = d_east / ((R_N + h) cos lat)
+        jac[:, _LIN_ALT] = -c[2]                         # d alt = -d_down
+        jac[:, _LIN_GRAV:_LIN_GRAV + 3] = np.asarray(g.gravitation_gradient_ecef_ps2, dtype=float).reshape(3, 3).T
+        jac[:, _LIN_GRAVITY:_LIN_GRAVITY + 3] = np.asarray(g.gravity_gradient_ecef_ps2, dtype=float).reshape(3, 3).T
+        jac[:, _LIN_ATM:] = -c[2][:, None] * d_alt[None, :]
+        self._base, self._jac = base, jac
+        # Python-float copies for the one-point path and dynamics' per-stage evaluation
+        self._base_l = base.tolist()
+        self._jac_l = jac.tolist()
+        self._wind = np.array(sample.wind_ecef_mps, dtype=float).reshape(1, 3)
+        self._c_rows = c.tolist()
+        self._wind_l = self._wind[0].tolist()
+
+    def _distance_error(self, bad):
+        return RangeError(f'LinearizedEnvironment: |r - r_ref| = {float(bad)!r} m outside the allowed range '
+                          f'[0, {self.max_displacement_m}] m')
 
     def _displacement(self, r_ecef_m):
         r = np.atleast_2d(np.asarray(r_ecef_m, dtype=float))
         d = r - self.r_ref_ecef_m
         dist = np.linalg.norm(d, axis=1)
         if not np.all(dist <= self.max_displacement_m):
-            bad = float(dist[~(dist <= self.max_displacement_m)][0])
-            raise RangeError(f'LinearizedEnvironment: |r - r_ref| = {bad!r} m outside the allowed range '
-                             f'[0, {self.max_displacement_m}] m')
+            raise self._distance_error(dist[~(dist <= self.max_displacement_m)][0])
         return d
+
+    def _expand(self, r_ecef_m):
+        """The 14 expanded outputs at points r -> array (M, 14) (column order ``_LIN_*``)."""
+        r = np.asarray(r_ecef_m, dtype=float)
+        if r.shape == (3,) or r.shape == (1, 3):           # one point: Python floats, same operations
+            rr = self.r_ref_ecef_m.tolist()
+            x, y, z = r.reshape(3).tolist()
+            d0, d1, d2 = x - rr[0], y - rr[1], z - rr[2]
+            dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if not dist <= self.max_displacement_m:
+                raise self._distance_error(dist)
+            j0, j1, j2 = self._jac_l
+            return np.array([[b + (a0 * d0 + a1 * d1 + a2 * d2)
+                              for b, a0, a1, a2 in zip(self._base_l, j0, j1, j2)]])
+        d = self._displacement(r)
+        j = self._jac
+        return self._base + (d[:, 0:1] * j[0] + d[:, 1:2] * j[1] + d[:, 2:3] * j[2])
+
+    def _point_values(self, r):
+        """(density, speed of sound, wind (3), dcm rows (3x3), gravity (3)) at one point r (3 floats) as Python
+        floats: the per-stage environment of ``dynamics`` (same expansion and operations as ``sample``)."""
+        rr = self.r_ref_ecef_m.tolist()
+        d0, d1, d2 = r[0] - rr[0], r[1] - rr[1], r[2] - rr[2]
+        dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if not dist <= self.max_displacement_m:
+            raise self._distance_error(dist)
+        b = self._base_l
+        j0, j1, j2 = self._jac_l
+        k = _LIN_ATM + 2
+        rho = b[k] + (j0[k] * d0 + j1[k] * d1 + j2[k] * d2)
+        k = _LIN_ATM + 3
+        a_s = b[k] + (j0[k] * d0 + j1[k] * d1 + j2[k] * d2)
+        k = _LIN_GRAVITY
+        g = (b[k] + (j0[k] * d0 + j1[k] * d1 + j2[k] * d2),
+             b[k + 1] + (j0[k + 1] * d0 + j1[k + 1] * d1 + j2[k + 1] * d2),
+             b[k + 2] + (j0[k + 2] * d0 + j1[k + 2] * d1 + j2[k + 2] * d2))
+        return rho, a_s, self._wind_l, self._c_rows, g
 
     def local_frame(self, r_ecef_m):
         """(lat [rad], lon [rad], alt [m], C_ned_from_ecef) at points r (M, 3), linearized."""
-        d = self._displacement(r_ecef_m)
-        d_ned = d @ self._c.T
-        lat = self.ref.lat_rad[0] + d_ned[:, 0] / self._rm
-        lon = self.ref.lon_rad[0] + d_ned[:, 1] / self._rn
-        alt = self.ref.alt_m[0] - d_ned[:, 2]
-        return lat, lon, alt, np.broadcast_to(self._c, (d.shape[0], 3, 3)).copy()
+        out = self._expand(r_ecef_m)
+        return (out[:, _LIN_LAT], out[:, _LIN_LON], out[:, _LIN_ALT],
+                self._c[None, :, :].repeat(out.shape[0], axis=0))
 
     def sample(self, r_ecef_m):
         """EnvSample at points r_ecef_m (M, 3) or (3,) from the first-order expansion."""
-        d = self._displacement(r_ecef_m)
-        lat, lon, alt, c = self.local_frame(r_ecef_m)
-        m = d.shape[0]
-        g = self.gradients
-        ref = self.ref
-        grav = ref.gravitation_ecef_mps2[0] + d @ g.gravitation_gradient_ecef_ps2[0].T
-        gravity = ref.gravity_ecef_mps2[0] + d @ g.gravity_gradient_ecef_ps2[0].T
-        dalt = alt - ref.alt_m[0]
-        atm = [getattr(ref, f)[0] + getattr(g, gf)[0] * dalt for f, gf in zip(
-            _ATM_FIELDS, ('d_temperature_d_alt_Kpm', 'd_pressure_d_alt_Papm', 'd_density_d_alt_kgpm4',
-                          'd_speed_of_sound_d_alt_ps', 'd_dynamic_viscosity_d_alt_Paspm'))]
-        wind = np.broadcast_to(ref.wind_ecef_mps[0], (m, 3)).copy()
-        return EnvSample(lat, lon, alt, c, grav, gravity, *atm, wind)
+        out = self._expand(r_ecef_m)
+        m = out.shape[0]
+        return EnvSample(out[:, _LIN_LAT], out[:, _LIN_LON], out[:, _LIN_ALT],
+                         self._c[None, :, :].repeat(m, axis=0), out[:, _LIN_GRAV:_LIN_GRAV + 3],
+                         out[:, _LIN_GRAVITY:_LIN_GRAVITY + 3], out[:, _LIN_ATM], out[:, _LIN_ATM + 1],
+                         out[:, _LIN_ATM + 2], out[:, _LIN_ATM + 3], out[:, _LIN_ATM + 4],
+                         self._wind.repeat(m, axis=0))

@@ -28,7 +28,7 @@ from iac_core.errors import ConfigError
 from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTick
 
 from . import topics as T
-from .lockstep import GOODBYE_STEP, NS_PER_S, Agent, as_msg, participant_main, time_msg
+from .lockstep import GOODBYE_STEP, NS_PER_S, Agent, as_msg, parse_ack, participant_main, time_msg
 
 EXIT_CODES = {RunStatus.DONE: 0, RunStatus.FAILED: 1, RunStatus.STOPPED: 2}
 STATE_NAMES = {RunStatus.WAITING: 'waiting', RunStatus.RUNNING: 'running', RunStatus.DONE: 'done',
@@ -72,8 +72,8 @@ class ClockMaster(Agent):
         self.t_end = None
         self.wall_s = 0.0
 
-        self._raw_subscription(T.REGISTER, Register, self._on_register, T.QOS_CONTROL)
-        self._raw_subscription(T.ACK, StepAck, self._on_ack, T.QOS_CONTROL)
+        self._raw_subscription(T.REGISTER, Register, self._on_register, T.QOS_CONTROL, raw=False)
+        self._raw_subscription(T.ACK, StepAck, self._on_ack, T.QOS_CONTROL, raw=False)
         self._clock_pub = self._publisher(Clock, T.CLOCK, T.QOS_CLOCK)
         self._tick_pub = self._publisher(StepTick, T.TICK, T.QOS_CONTROL)
         self._reg_ack_pub = self._publisher(RegisterAck, T.REGISTER_ACK, T.QOS_CONTROL)
@@ -153,18 +153,18 @@ class ClockMaster(Agent):
         self._tick_pub.publish(StepTick(stamp=stamp, step=k, t_ns=t_ns, dt_ns=self.dt_ns, last_step=self.last_step))
 
     def _on_ack(self, buf):
-        ack = as_msg(buf, StepAck)
-        if ack.step == GOODBYE_STEP:
-            self.goodbyes.add(ack.participant)
+        step, participant, error = parse_ack(buf)
+        if step == GOODBYE_STEP:
+            self.goodbyes.add(participant)
             return
         if self.state != RunStatus.RUNNING:
             return
-        if ack.error:
-            self._end(RunStatus.FAILED, f'participant "{ack.participant}" failed at step {ack.step}: {ack.error}')
+        if error:
+            self._end(RunStatus.FAILED, f'participant "{participant}" failed at step {step}: {error}')
             return
-        if ack.step != self.k or ack.participant not in self.registry:
+        if step != self.k or participant not in self.registry:
             return
-        self.acked.add(ack.participant)
+        self.acked.add(participant)
         if len(self.acked) == len(self.expected):
             if self.k >= self.last_step:
                 self.wall_s = time.monotonic() - self.t_first_tick
@@ -207,7 +207,9 @@ class ClockMaster(Agent):
                 self._write_status_file()
         else:
             waiting = [p for p in self.registry if p not in self.goodbyes]
-            if not waiting or now - self.t_end > self.linger_s:
+            # done when every participant said goodbye, or left the graph (no status subscriber matched any
+            # more: a goodbye published just before exiting can be lost), or after linger_s
+            if not waiting or not self._status_pub.get_subscription_count() or now - self.t_end > self.linger_s:
                 self.finish(EXIT_CODES[self.state], self.message)
                 return None
         return now + 0.05

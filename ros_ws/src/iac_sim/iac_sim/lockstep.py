@@ -51,7 +51,7 @@ GOODBYE_STEP = 2**63           # StepAck.step of a participant's last message ("
 _STAMP_LE = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
 
-__all__ = ['NS_PER_S', 'GOODBYE_STEP', 'stamp_ns', 'stamp_of', 'f64_array', 'as_msg', 'Output', 'time_msg', 'header', 'Agent', 'Participant', 'Runner', 'NodeSpec',
+__all__ = ['NS_PER_S', 'GOODBYE_STEP', 'stamp_ns', 'stamp_of', 'f64_array', 'parse_tick', 'parse_ack', 'as_msg', 'Output', 'time_msg', 'header', 'Agent', 'Participant', 'Runner', 'NodeSpec',
            'TopicSpec', 'participant_main', 'run_agents', 'parameters_from_dict', 'params_file_dict', 'ParticipantFailed']
 
 
@@ -66,6 +66,39 @@ def stamp_ns(buf):
     """
     sec, nsec = (_STAMP_LE if buf[1] & 1 else _STAMP_BE).unpack_from(buf, 4)
     return sec * NS_PER_S + nsec
+
+
+_TICK_LE = struct.Struct('<iIQqqQ')
+_ACK_HEAD_LE = struct.Struct('<iIQI')
+
+
+class _Tick:
+    __slots__ = ('step', 't_ns', 'dt_ns', 'last_step')
+
+
+def parse_tick(item):
+    """(step, t_ns, dt_ns, last_step) of a StepTick (CDR bytes parsed with struct, ~1 us instead of ~15 us)."""
+    if isinstance(item, (bytes, bytearray, memoryview)):
+        if item[1] & 1:                       # little-endian CDR: fixed layout Time(8) step t_ns dt_ns last_step
+            _, _, step, t_ns, dt_ns, last = _TICK_LE.unpack_from(item, 4)
+            return step, t_ns, dt_ns, last
+        item = deserialize_message(item, StepTick)
+    return item.step, item.t_ns, item.dt_ns, item.last_step
+
+
+def parse_ack(item):
+    """(step, participant, error) of a StepAck (CDR bytes parsed with struct)."""
+    if isinstance(item, (bytes, bytearray, memoryview)):
+        if item[1] & 1:
+            _, _, step, n = _ACK_HEAD_LE.unpack_from(item, 4)
+            name = bytes(item[24:24 + n - 1]).decode()
+            pos = 24 + n
+            pos += (4 - (pos - 4) % 4) % 4    # CDR alignment is relative to the end of the 4-byte header
+            (m,) = struct.unpack_from('<I', item, pos)
+            error = bytes(item[pos + 4:pos + 4 + m - 1]).decode() if m > 1 else ''
+            return step, name, error
+        item = deserialize_message(item, StepAck)
+    return item.step, item.participant, item.error
 
 
 def f64_array(values):
@@ -158,15 +191,11 @@ class _Sub:
 
 
 class Output:
-    """A publisher. In a composed process (single mode) the Runner wires it to the local decoding
-    subscribers of its topic: publish() then queues the message object for them and uses DDS only when a
-    DDS subscriber is matched (raw subscribers such as the recorder, and subscribers in other processes).
-
-    Raw subscribers always get their bytes from DDS, never from ``serialize_message``: rclpy's serializer
-    leaves the CDR padding bytes uninitialized (heap garbage) and omits the trailing alignment padding, so its
-    bytes differ from what a DDS subscriber receives; one byte producer keeps the recorded payloads identical
-    in every process layout. Do not mutate a message after publishing it, and treat received messages as
-    read-only (local consumers share one object)."""
+    """A publisher. In a composed process (single mode) the Runner wires it to the local subscribers of its
+    topic: publish() then queues the message object for the decoding ones and the CDR bytes (serialized once)
+    for the raw ones (the recorder, which canonicalizes the padding: ``iac_sim.cdr``), and uses DDS only when
+    a subscriber outside the process is matched. Do not mutate a message after publishing it, and treat
+    received messages as read-only (local consumers share one object)."""
     __slots__ = ('pub', 'topic', 'msg_type', 'local', 'queue')
 
     def __init__(self, pub, topic, msg_type):
@@ -175,13 +204,20 @@ class Output:
         self.queue = None
 
     def publish(self, msg):
-        if self.local:
-            q = self.queue
-            for sink in self.local:
+        if not self.local:
+            self.pub.publish(msg)
+            return
+        data = None
+        q = self.queue
+        for sink in self.local:
+            if sink.raw:
+                if data is None:
+                    data = serialize_message(msg)
+                q.append((sink, data))
+            else:
                 q.append((sink, msg))
-            if not self.pub.get_subscription_count():
-                return
-        self.pub.publish(msg)
+        if self.pub.get_subscription_count():
+            self.pub.publish(msg)
 
     def get_subscription_count(self):
         return self.pub.get_subscription_count()
@@ -221,8 +257,10 @@ class Agent:
         self.stats = {}
 
     # -- endpoints ------------------------------------------------------------------------------------------
-    def _raw_subscription(self, topic, msg_type, handler, qos, raw=False):
-        """handler(item): item = CDR bytes or (local delivery, raw=False) the message object."""
+    def _raw_subscription(self, topic, msg_type, handler, qos, raw=True):
+        """Subscribe with handler(item). raw=True: item is always the CDR bytes (always over DDS).
+        raw=False: in a composed process the Runner may deliver in-process, item is then the message object:
+        the handler must accept both (``as_msg(item, type)``, ``stamp_of(item)``)."""
         sub = self.node.create_subscription(msg_type, topic, _noop, qos, raw=True)
         self._subs.append(_Sub(sub, handler, topic, msg_type, raw, self))
         return sub
@@ -331,9 +369,9 @@ class Participant(Agent):
         self._next_register = 0.0
         self._t_first_tick = None
         self._cpu_first_tick = None
-        self._raw_subscription(T.TICK, StepTick, self._on_tick_bytes, T.QOS_CONTROL)
-        self._raw_subscription(T.REGISTER_ACK, RegisterAck, self._on_register_ack_bytes, T.QOS_CONTROL)
-        self._raw_subscription(T.STATUS, RunStatus, self._on_status_bytes, T.QOS_LATCHED)
+        self._raw_subscription(T.TICK, StepTick, self._on_tick_bytes, T.QOS_CONTROL, raw=False)
+        self._raw_subscription(T.REGISTER_ACK, RegisterAck, self._on_register_ack_bytes, T.QOS_CONTROL, raw=False)
+        self._raw_subscription(T.STATUS, RunStatus, self._on_status_bytes, T.QOS_LATCHED, raw=False)
         self._ack_pub = self._publisher(StepAck, T.ACK, T.QOS_CONTROL)
         self._register_pub = self._publisher(Register, T.REGISTER, T.QOS_CONTROL)
         self._control_outputs = {T.ACK: self._ack_pub, T.REGISTER: self._register_pub}
@@ -434,19 +472,18 @@ class Participant(Agent):
     def _on_tick_bytes(self, buf):
         if self.done or self._failed:
             return
-        tick = as_msg(buf, StepTick)
-        k = tick.step
+        k, t_ns, dt_ns, last_step = parse_tick(buf)
         if k <= self._last_done or (self._current is not None and self._current[0] == k):
             return  # duplicate
         if self._current is not None:
             raise ParticipantFailed(f'{self.name}: tick {k} while step {self._current[0]} is still pending')
         self._ready = True
-        self._start(tick.dt_ns, tick.last_step)
+        self._start(dt_ns, last_step)
         if self._t_first_tick is None:
             self._t_first_tick = time.perf_counter()
             self._cpu_first_tick = time.process_time()
-        self._current = (k, tick.t_ns)
-        self._guard(self.on_tick, k, tick.t_ns)
+        self._current = (k, t_ns)
+        self._guard(self.on_tick, k, t_ns)
         self._try_step()
 
     def _on_input_bytes(self, inp, buf):
@@ -502,10 +539,10 @@ class Participant(Agent):
 class Runner:
     """Drives agents with one reused raw wait set (one process). ``run()`` returns when every agent is done.
 
-    Agents composed in one process exchange messages in-process: every decoding subscription whose topic is
-    published by an agent of this runner is removed from DDS and served from a FIFO queue (no serialization,
-    no DDS round trip, no re-entrancy: a publish only queues). Raw subscriptions (the recorder) and topics
-    without a local publisher (all of them in processes mode) go through DDS."""
+    Agents composed in one process exchange messages in-process: every subscription whose topic is published
+    by an agent of this runner is removed from DDS and served from a FIFO queue (decoding subscribers get the
+    object, raw ones the bytes serialized once; no DDS round trip, no re-entrancy: a publish only queues).
+    Topics without a local publisher (all of them in processes mode) go through DDS."""
 
     def __init__(self, agents, context=None, local_delivery=True):
         self.agents = list(agents)
@@ -513,6 +550,7 @@ class Runner:
             raise ConfigError('Runner needs at least one agent')
         self.context = context or self.agents[0].context
         self.stop_reason = None
+        self._stop_sent = False
         self.queue = deque()
         # Started by run_sim: stop when it disappears (no orphans even if run_sim is SIGKILLed).
         self._parent_pid = int(os.environ.get('IAC_PARENT_PID', '0') or 0)
@@ -529,7 +567,7 @@ class Runner:
             keep = []
             for s in a._subs:
                 producers = outs.get(s.topic)
-                if not producers or s.raw:   # raw subscribers stay on DDS (see Output)
+                if not producers:
                     keep.append(s)
                     continue
                 for o in producers:
@@ -571,7 +609,8 @@ class Runner:
             live = [a for a in self.agents if not a.done]
             if not live or (deadline is not None and time.monotonic() > deadline):
                 return
-            if self.stop_reason is not None:
+            if self.stop_reason is not None and not self._stop_sent:
+                self._stop_sent = True          # once: agents may linger (the master waits for goodbyes)
                 for a in live:
                     a.request_stop(self.stop_reason)
                 continue
@@ -683,7 +722,7 @@ def participant_main(factory, argv=None):
     prof = None
     if prof_dir:
         import cProfile
-        prof = cProfile.Profile()
+        prof = cProfile.Profile(time.process_time)
         prof.enable()
     try:
         agent = factory()

@@ -1,8 +1,9 @@
 """The recorder participant: writes every topic of the run to a rosbag2 bag with rosbags.
 
-* Raw subscriptions: the CDR bytes are written as received (no decode/re-encode; only the trailing alignment
-  padding that Fast DDS omits for a reader in the same process is restored, see ``wire_form``); the bag time
-  of a message is its header stamp (the sim time t_k), so bags of two runs of a scenario are comparable.
+* Raw subscriptions: the CDR bytes are written as received -- no decode/re-encode; only the alignment padding
+  is made canonical (``iac_sim.cdr.canonical``: padding bytes zero, length padded to 4 as on the wire), because
+  its content depends on who serialized the message (rclpy leaves heap garbage there; Fast DDS delivers
+  in-process payloads unpadded). The bag time of a message is its header stamp (the sim time t_k).
 * Lock-stepped: every per-step topic is a gated input; step k is acknowledged only after all of step k's
   messages are written -- the clock master cannot advance past an unrecorded step, nothing is lost.
   Ungated topics (``/sim/status`` and topics declared ``per_step=0``) are written as they arrive.
@@ -32,6 +33,7 @@ from iac_core.errors import ConfigError
 from iac_interfaces.msg import RunStatus
 
 from . import topics as T
+from .cdr import canonical
 from .lockstep import Participant, participant_main, stamp_of
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -83,16 +85,6 @@ def topic_entry(topic, type_name, per_step=True):
     return f'{topic}|{type_name}|{int(bool(per_step))}'
 
 
-def wire_form(buf):
-    """The CDR bytes as a DDS subscriber in another process receives them: padded with zeros to a multiple of 4.
-
-    Fast DDS delivers payloads between processes padded to 4 bytes (RTPS submessage alignment) but hands
-    payloads to a reader in the same process unpadded (e.g. VehicleState: 480 vs 478 bytes). Decoders ignore
-    the padding; padding every record the same way keeps bags of every process layout byte-identical."""
-    r = len(buf) % 4
-    return bytes(buf) + b'\0' * (4 - r) if r else buf
-
-
 class Recorder(Participant):
     _open = False
 
@@ -128,8 +120,10 @@ class Recorder(Participant):
         self._open = True
         self.n_written = 0
         self._conns = {}
+        self._classes = {T.STATUS: RunStatus}
         for topic, type_name, per_step in specs:
             cls = Clock if type_name == 'rosgraph_msgs/msg/Clock' else msg_class(type_name)
+            self._classes[topic] = cls
             self._conns[topic] = self.writer.add_connection(topic, type_name, typestore=self.typestore)
             if per_step:
                 self.add_input(topic, cls, topic, raw=True)
@@ -150,14 +144,15 @@ class Recorder(Participant):
 
     def _write_now(self, conn, item):
         if self._open:
-            data = bytes(item) if isinstance(item, (bytes, bytearray, memoryview)) else serialize_message(item)
-            self.writer.write(conn, stamp_of(item), wire_form(data))
+            data = item if isinstance(item, (bytes, bytearray, memoryview)) else serialize_message(item)
+            self.writer.write(conn, stamp_of(item), canonical(data, self._classes[conn.topic]))
             self.n_written += 1
 
     def on_step(self, k, t_ns, inputs):
         write, conns = self.writer.write, self._conns
+        classes = self._classes
         for topic, buf in inputs.items():
-            write(conns[topic], t_ns, wire_form(buf))
+            write(conns[topic], t_ns, canonical(buf, classes[topic]))
         self.n_written += len(inputs)
 
     def _on_status_bytes(self, buf):

@@ -6,12 +6,8 @@ builds one by name: 'lumped_mass', 'rigid' or 'modal_beam'.
 from .base import AircraftEnd, CableEnds, CableModel, CableOutputs, CableParams, CableStepResult, DeviceEnd  # noqa: F401
 from .drag import cable_drag_ecef_N, cable_drag_jacobian_Nspm  # noqa: F401
 from .lumped_mass import LumpedMassCable  # noqa: F401
+from .rigid import RigidCable  # noqa: F401
 from .statics import TowedEquilibrium, towed_equilibrium  # noqa: F401
-
-try:  # TEMPORARY guard while rigid.py is being written
-    from .rigid import RigidCable  # noqa: F401
-except ImportError:
-    pass
 
 try:  # written in parallel; keep the package importable without it
     from .modal_beam import ModalBeamCable  # noqa: F401

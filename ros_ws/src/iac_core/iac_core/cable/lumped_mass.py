@@ -346,7 +346,6 @@ class LumpedMassCable(CableModel):
         drag = self._drag_env(rho, wind)
         f_ac0, f_cd0, ten0, d_cd, l_cd, dv_cd = self._end_loads(x, g, rho, wind, drag)
         kmat, cmat = self._impedance_end(ten0[1], d_cd, l_cd, dv_cd, v[-1], rho[-1], wind[-1], drag)
-        kmat, cmat = kmat * getattr(self, "_kscale", 1.0), cmat * getattr(self, "_kscale", 1.0)
         pred = self.device_mass_kg is not None
         if self.n_segments > 1 or pred:
             pa, pc = np.hstack((ra, va)), np.hstack((rc, vc))

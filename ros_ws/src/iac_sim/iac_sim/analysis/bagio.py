@@ -31,6 +31,7 @@ __all__ = ['BagError', 'TopicSeries', 'BagData', 'read_bag', 'resolve_bag_path',
 SKIP_BY_DEFAULT = ('/env/sample', '/sim/tick', '/sim/ack', '/sim/register', '/sim/register_ack', '/viz/markers',
                    '/parameter_events', '/rosout')
 _SKIP_SUFFIXES = ('/env_request',)
+_SKIP_TYPES = ('diagnostic_msgs/msg/DiagnosticArray', 'visualization_msgs/msg/MarkerArray')
 
 
 class BagError(ConfigError):
@@ -171,23 +172,41 @@ def _is_time(v):
         'builtin_interfaces/msg/Time', 'builtin_interfaces/msg/Duration')
 
 
+_PLANS = {}
+
+
+def _plan(cls, sample):
+    """Per message class: list of (field name, kind, sub-plan) with kind 'time' | 'msg' | 'leaf'."""
+    plan = _PLANS.get(cls)
+    if plan is None:
+        plan = []
+        for f in dataclasses.fields(cls):
+            if str(f.type).startswith('ClassVar'):     # rosbags lists message constants as (ClassVar) fields
+                continue
+            v = getattr(sample, f.name)
+            if _is_time(v):
+                plan.append((f.name, 'time', None))
+            elif dataclasses.is_dataclass(v):
+                plan.append((f.name, 'msg', type(v)))
+            else:
+                plan.append((f.name, 'leaf', None))
+        _PLANS[cls] = plan
+    return plan
+
+
 def flatten_message(msg, prefix='', out=None):
-    """Dotted-path -> leaf value mapping of a rosbags message (Time leaves -> float seconds)."""
+    """Dotted-path -> leaf value mapping of a rosbags message (Time leaves -> float seconds; sequences of
+    messages, e.g. MarkerArray.markers, are kept as lists of objects)."""
     if out is None:
         out = {}
-    for f in dataclasses.fields(msg):
-        if str(f.type).startswith('ClassVar'):     # rosbags lists message constants as (ClassVar) fields
-            continue
-        v = getattr(msg, f.name)
-        key = f'{prefix}{f.name}'
-        if _is_time(v):
-            out[key] = _time_ns(v) * 1e-9
-        elif dataclasses.is_dataclass(v):
-            flatten_message(v, key + '.', out)
-        elif isinstance(v, list) and v and dataclasses.is_dataclass(v[0]):
-            out[key] = v           # sequences of messages (e.g. MarkerArray.markers) are kept as objects
+    for name, kind, _ in _plan(type(msg), msg):
+        v = getattr(msg, name)
+        if kind == 'leaf':
+            out[prefix + name] = v
+        elif kind == 'msg':
+            flatten_message(v, f'{prefix}{name}.', out)
         else:
-            out[key] = v
+            out[prefix + name] = (v.sec * 1_000_000_000 + v.nanosec) * 1e-9
     return out
 
 
@@ -225,17 +244,17 @@ def _columns(rows):
     return cols
 
 
-def _wanted(topic, topics):
+def _wanted(topic, msgtype, topics):
     if topics is not None:
         return topic in topics
-    return topic not in SKIP_BY_DEFAULT and not topic.endswith(_SKIP_SUFFIXES)
+    return topic not in SKIP_BY_DEFAULT and not topic.endswith(_SKIP_SUFFIXES) and msgtype not in _SKIP_TYPES
 
 
 def read_bag(path, topics=None):
     """Read a rosbag2 bag into :class:`BagData`.
 
-    ``topics``: the topics to decode (default: every topic except :data:`SKIP_BY_DEFAULT` and the
-    ``*/env_request`` topics). ``/sim/scenario`` and ``/sim/version`` are always read.
+    ``topics``: the topics to decode (default: every topic except :data:`SKIP_BY_DEFAULT`, the
+    ``*/env_request`` topics and diagnostics / marker arrays). ``/sim/scenario`` and ``/sim/version`` are always read.
     Raises :class:`BagError` (one-line message naming the path and the reason) on a missing, corrupt or
     undecodable bag.
     """
@@ -266,7 +285,7 @@ def read_bag(path, topics=None):
             counts = {}
             for c in reader.connections:
                 counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
-            conns = [c for c in reader.connections if _wanted(c.topic, want)]
+            conns = [c for c in reader.connections if _wanted(c.topic, c.msgtype, want)]
             for c in conns:
                 rows.setdefault(c.topic, [])
                 stamps.setdefault(c.topic, [])
@@ -292,7 +311,8 @@ def read_bag(path, topics=None):
         series[topic] = TopicSeries(topic, types[topic], t_ns[order], _columns(r),
                                     np.asarray(bag_stamps[topic], dtype=np.int64)[order])
     scen = _last_string(series.get('/sim/scenario')) or custom.get('scenario') or custom.get('scenario_yaml')
-    ver = _last_string(series.get('/sim/version')) or custom.get('version') or custom.get('software_version')
+    ver = (_last_string(series.get('/sim/version')) or custom.get('iac.software_version') or custom.get('version')
+           or custom.get('software_version'))
     return BagData(bag, storage, series, available, counts, scen, ver, custom)
 
 

@@ -39,6 +39,7 @@ OSCILLATION_SIGNALS = (('cable.tip_deflection_xy', 'cable', 'tip_deflection_xy')
                        ('cable.tension_device', 'cable', 'tension_device'),
                        ('cd.alt', 'cd', 'alt'))
 
+_RUN_STATES = {0: 'WAITING', 1: 'RUNNING', 2: 'DONE', 3: 'FAILED', 4: 'STOPPED'}   # RunStatus constants
 MIN_EXTREMA = 3               # at least three extrema (1.5 periods) for a frequency/damping estimate
 NOISE_FLOOR_REL = 1e-9        # extrema below this fraction of the largest one are numerical noise, not peaks
 
@@ -254,8 +255,9 @@ def oscillations_after(t, x, t_exc, t_end=None, settle_s=0.0):
     t_end = float(t[-1]) if t_end is None else float(t_end)
     edges = sorted(float(e) for e in t_exc) + [t_end]
     out = []
-    for a, b in zip(edges[:-1], edges[1:]):
-        m = (t >= a + settle_s) & (t < b) & np.isfinite(x)
+    for j, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        last = j == len(edges) - 2
+        m = (t >= a + settle_s) & ((t <= b) if last else (t < b)) & np.isfinite(x)
         if m.sum() < 8:
             fit = Oscillation('fit', a, b, note='fewer than 8 samples in the window')
             ld = Oscillation('log_decrement', a, b, note='fewer than 8 samples in the window')
@@ -471,6 +473,13 @@ def summarize(bag, settle_s=0.0, energy=None):
            'vehicles': bag.vehicle_names, 'cables': bag.cable_names,
            'topics': {k: int(v) for k, v in sorted(bag.message_counts.items())},
            'excitations': exc}
+    if bag.has('/sim/status'):
+        st = bag['/sim/status']
+        code = int(st['state'][-1]) if 'state' in st.columns else -1
+        out['run_status'] = {'state': _RUN_STATES.get(code, str(code)),
+                             'message': str(st['message'][-1]) if 'message' in st.columns else '',
+                             'step': int(st['step'][-1]) if 'step' in st.columns else None,
+                             'sim_time_s': _f(st['sim_time'][-1]) if 'sim_time' in st.columns else None}
     cable = bag.cable_names[0] if bag.cable_names else None
     t_all = [bag[f'/{n}/state'].t for n in bag.vehicle_names]
     if t_all:

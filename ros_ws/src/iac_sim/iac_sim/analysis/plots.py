@@ -25,7 +25,8 @@ FIGURES = {  # file name -> content (docs/results.md lists the same)
     'cd_flight.png': 'CD altitude, velocity, flight-path angle, azimuth vs time (paper Fig. 8, study 1)',
     'cable_deflections.png': 'CD-end cable deflections in the floating frame: xy, xz bending, lengthening, torsion',
     'cable_tension.png': 'cable tension at the AC attachment and at the CD end',
-    'formation.png': 'altitudes and velocities of all vehicles and the LV-CD distance (paper Fig. 10, study 2)',
+    'formation.png': 'altitudes and velocities of all vehicles and the LV-CD distance (paper Fig. 10, study 2;'
+                     ' runs with an LV-CD distance)',
     'vehicles.png': 'every vehicle: altitude, ground speed, flight-path angle, azimuth',
     'trajectory.png': 'local tangent plane (ENU) top and side views of every vehicle (and cable snapshots)',
     'energy_residual.png': 'cable coupling energy balance: work in, cable energy change, residual',
@@ -37,12 +38,18 @@ def _color(name, i):
 
 
 def _mark(ax, exc):
-    seen = set()
-    for e in exc:
-        if e['t_s'] in seen:
-            continue
-        seen.add(e['t_s'])
-        ax.axvline(e['t_s'], color='0.4', ls='--', lw=0.9, zorder=0)
+    """Dashed vertical lines at the excitation times inside the plotted time range (the axis keeps its limits)."""
+    lo, hi = ax.get_xlim()
+    for t in sorted({e['t_s'] for e in exc}):
+        if lo <= t <= hi:
+            ax.axvline(t, color='0.4', ls='--', lw=0.9, zorder=0)
+    ax.set_xlim(lo, hi)
+
+
+def _legends(axes):
+    for a in np.ravel(axes):
+        if a.get_legend_handles_labels()[0]:
+            a.legend(loc='best', fontsize=8)
 
 
 def _exc_label(exc):
@@ -91,12 +98,11 @@ def plot_cd_flight(bag, exc, out_dir, vehicle='cd'):
     ax[0, 1].set_ylabel('velocity [m/s]')
     ax[1, 0].plot(t, np.degrees(s['gamma']), color=_color(vehicle, 0), label='flight-path angle gamma')
     ax[1, 0].set_ylabel('gamma [deg]')
-    ax[1, 1].plot(t, np.degrees(s['chi']), color=_color(vehicle, 0), label='azimuth chi')
+    ax[1, 1].plot(t, np.degrees(np.unwrap(np.asarray(s['chi'], float))), color=_color(vehicle, 0), label='azimuth chi')
     ax[1, 1].set_ylabel('chi [deg]')
     for a in ax[1]:
         a.set_xlabel('time t [s]')
-    for a in np.ravel(ax):
-        a.legend(loc='best', fontsize=8)
+    _legends(ax)
     return _finish(fig, ax, exc, _title(bag, f'{vehicle.upper()} flight state'), Path(out_dir) / 'cd_flight.png')
 
 
@@ -115,7 +121,7 @@ def plot_cable_deflections(bag, exc, out_dir):
         if k in s.columns:
             a.plot(s.t, np.asarray(s[k], float) * f, color='tab:green', label=f'CD end: {lab}')
         a.set_ylabel(ylab)
-        a.legend(loc='best', fontsize=8)
+    _legends(ax)
     for a in ax[1]:
         a.set_xlabel('time t [s]')
     return _finish(fig, ax, exc, _title(bag, 'CD-end cable deflections (floating frame)'),
@@ -139,9 +145,9 @@ def plot_cable_tension(bag, exc, out_dir):
 
 def plot_formation(bag, exc, out_dir):
     names = bag.vehicle_names
-    if len(names) < 2:
-        return None
     dist = lv_cd_distance(bag)
+    if len(names) < 2 or dist is None:
+        return None
     fig, ax = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
     for i, n in enumerate(names):
         s = bag[f'/{n}/state']
@@ -149,12 +155,11 @@ def plot_formation(bag, exc, out_dir):
         ax[1].plot(s.t, np.linalg.norm(s.vec('velocity_ned'), axis=1), color=_color(n, i), label=n.upper())
     ax[0].set_ylabel('altitude h [km]')
     ax[1].set_ylabel('ground speed |v| [m/s]')
-    if dist is not None:
-        t, d, src = dist
-        ax[2].plot(t, d, color='tab:purple', label='LV-CD distance')
-        i = int(np.argmin(d))
-        ax[2].plot([t[i]], [d[i]], 'v', color='tab:purple', label=f'min {d[i]:.1f} m at {t[i]:.2f} s')
-        ax[2].set_title(f'source: {src}', fontsize=8)
+    t, d, src = dist
+    ax[2].plot(t, d, color='tab:purple', label='LV-CD distance')
+    i = int(np.argmin(d))
+    ax[2].plot([t[i]], [d[i]], 'v', color='tab:purple', label=f'min {d[i]:.1f} m at {t[i]:.2f} s')
+    ax[2].set_title(f'source: {src}', fontsize=8)
     ax[2].set_ylabel('distance [m]')
     ax[2].set_xlabel('time t [s]')
     for a in ax:
@@ -174,7 +179,7 @@ def plot_vehicles(bag, exc, out_dir):
         ax[0, 0].plot(s.t, s['alt'], color=c, label=n.upper())
         ax[0, 1].plot(s.t, np.linalg.norm(s.vec('velocity_ned'), axis=1), color=c, label=n.upper())
         ax[1, 0].plot(s.t, np.degrees(s['gamma']), color=c, label=n.upper())
-        ax[1, 1].plot(s.t, np.degrees(s['chi']), color=c, label=n.upper())
+        ax[1, 1].plot(s.t, np.degrees(np.unwrap(np.asarray(s['chi'], float))), color=c, label=n.upper())
     for a, y in zip(np.ravel(ax), ('altitude h [m]', 'ground speed |v| [m/s]', 'flight-path angle gamma [deg]',
                                    'azimuth chi [deg]')):
         a.set_ylabel(y)
@@ -260,9 +265,11 @@ def plot_all(bag, exc, out_dir):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     made = {}
+    cds = [n for n in bag.vehicle_names if 'vehicle_type' in bag[f'/{n}/state'].columns
+           and str(bag[f'/{n}/state']['vehicle_type'][0]) == 'cd'] or ['cd']
     for fn in (plot_vehicles, plot_trajectory, plot_formation, plot_cd_flight, plot_cable_deflections,
                plot_cable_tension, plot_energy):
-        p = fn(bag, exc, out_dir)
+        p = fn(bag, exc, out_dir, cds[0]) if fn is plot_cd_flight else fn(bag, exc, out_dir)
         if p is not None:
             made[Path(p).name] = str(p)
     return made

@@ -1,0 +1,106 @@
+#!/usr/bin/env python3
+"""Benchmark of the distributed runtime (one invocation, one machine):
+
+  skeleton    (a) the bare lock-step skeleton: clock master, env, lv/ac/cd, cable, recorder as 7 processes,
+                  study 2's topics and message sizes, no physics (scripts/run_sim.py --scenario skeleton)
+  processes   (b) study 2 in processes mode with recording
+  single      (c) study 2 in single mode (all nodes in one process)
+  monolithic  (d) study 2 with the monolithic iac_core reference runner (no ROS)
+  skeleton_single  (extra) the skeleton in single mode
+
+Each entry: steps_per_s and real_time_factor over the stepping phase (first tick to last acknowledgement, from
+the clock master), cpu_per_step_us (CPU of all processes over the stepping phase / steps), wall_s of the
+whole command; or {"available": false, "reason": ...} when that configuration does not run yet.
+
+    bench.py --json runs/latest/bench.json [--duration S] [--skeleton-duration S] [--only a,b,...]
+
+Goals on 2 cores (issue 4): processes >= 0.7 x skeleton, processes >= 500 steps/s, single >= 1500 steps/s.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+STUDY2 = 'study2_formation'
+
+
+def run_case(name, args, out_root):
+    out = Path(out_root) / name
+    cmd = [sys.executable, str(ROOT / 'scripts' / 'run_sim.py'), '--out', str(out), '--no-progress', *args]
+    t0 = time.monotonic()
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
+    wall = time.monotonic() - t0
+    summary_path = out / 'summary.json'
+    if r.returncode != 0 or not summary_path.exists():
+        lines = [l for l in r.stderr.strip().splitlines() if l.strip()]
+        return {'available': False, 'reason': lines[-1] if lines else f'exit {r.returncode}', 'command': cmd[1:]}
+    s = json.loads(summary_path.read_text())
+    return {'available': True, 'steps': s.get('steps'), 'steps_per_s': s.get('steps_per_s'),
+            'real_time_factor': s.get('real_time_factor'), 'cpu_per_step_us': s.get('cpu_per_step_us'),
+            'macro_step_s': s.get('macro_step_s'), 'sim_time_s': s.get('sim_time_s'),
+            'stepping_wall_s': s.get('wall_time_s'), 'wall_s': wall, 'mode': s.get('mode')}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--json', required=True, help='output JSON file')
+    ap.add_argument('--duration', type=float, default=5.0, help='sim time of the study-2 runs [s]')
+    ap.add_argument('--skeleton-duration', type=float, default=10.0, help='sim time of the skeleton runs [s]')
+    ap.add_argument('--only', default='skeleton,processes,single,monolithic,skeleton_single',
+                    help='comma-separated subset of the cases')
+    ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for the runs (default: $ROS_DOMAIN_ID or 1 + pid % 100)')
+    args = ap.parse_args(argv)
+    domain = args.domain_id if args.domain_id is not None else int(os.environ.get('ROS_DOMAIN_ID') or 1 + os.getpid() % 100)
+    dom = ['--domain-id', str(domain)]
+    cases = {
+        'skeleton': ['--scenario', 'skeleton', '--mode', 'processes', '--duration', str(args.skeleton_duration)],
+        'processes': ['--scenario', STUDY2, '--mode', 'processes', '--duration', str(args.duration)],
+        'single': ['--scenario', STUDY2, '--mode', 'single', '--duration', str(args.duration)],
+        'monolithic': ['--scenario', STUDY2, '--mode', 'monolithic', '--duration', str(args.duration)],
+        'skeleton_single': ['--scenario', 'skeleton', '--mode', 'single', '--duration', str(args.skeleton_duration)],
+    }
+    wanted = [c.strip() for c in args.only.split(',') if c.strip()]
+    unknown = [c for c in wanted if c not in cases]
+    if unknown:
+        ap.error(f'--only: unknown case(s) {unknown}; choose from {sorted(cases)}')
+    try:
+        nproc = len(os.sched_getaffinity(0))
+    except AttributeError:
+        nproc = os.cpu_count()
+    result = {'machine': {'cpus': nproc, 'load_avg_at_start': os.getloadavg()}, 'domain_id': domain}
+    with tempfile.TemporaryDirectory(prefix='iac_bench_') as tmp:
+        for name in wanted:
+            print(f'bench: {name} ...', file=sys.stderr, flush=True)
+            result[name] = run_case(name, cases[name] + (dom if name != 'monolithic' else []), tmp)
+            r = result[name]
+            if r['available']:
+                print(f'bench: {name}: {r["steps_per_s"] or 0:.0f} steps/s, real-time factor '
+                      f'{r["real_time_factor"] or 0:.2f}, CPU/step '
+                      f'{(r["cpu_per_step_us"] or 0):.0f} us', file=sys.stderr)
+            else:
+                print(f'bench: {name}: not available: {r["reason"]}', file=sys.stderr)
+    sk, pr, si = (result.get(k, {}) for k in ('skeleton', 'processes', 'single'))
+    goals = {}
+    if sk.get('available') and pr.get('available'):
+        goals['processes_over_skeleton'] = pr['steps_per_s'] / sk['steps_per_s']
+        goals['processes_over_skeleton_ok'] = goals['processes_over_skeleton'] >= 0.7
+    if pr.get('available'):
+        goals['processes_500_ok'] = pr['steps_per_s'] >= 500
+    if si.get('available'):
+        goals['single_1500_ok'] = si['steps_per_s'] >= 1500
+    result['goals'] = goals
+    result['machine']['load_avg_at_end'] = os.getloadavg()
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(result, indent=2))
+    print(f'bench: wrote {args.json}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

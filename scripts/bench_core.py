@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""Micro-benchmark of the physics core's per-step hot paths (microseconds per call).
+
+Prints, for each hot path of the distributed runtime's macro step, the best (minimum over repeats) and the
+median time per call; the minimum is the robust figure on a loaded machine. ``--json FILE`` also writes the
+numbers as {name: {"min_us": .., "median_us": ..}}.
+
+    .venv/bin/python scripts/bench_core.py [--json FILE] [--repeat 7] [--budget 0.05]
+
+Paths: full ``Environment.sample`` (EGM96 degree 8 + USSA76) for 1 and 25 points,
+``Environment.sample_with_gradients`` for 1 and 25 points (the environment node's per-step call),
+``LinearizedEnvironment.sample`` (one point; 4 calls per RK4 step), ``dynamics.step`` of LV / AC / CD with a
+``LinearizedEnvironment`` (the vehicle nodes' per-step call), the CD with an ``ImpedanceForce`` (cable end),
+the same steps with a stub environment (dynamics code alone), ``vehicle_outputs``, and the parts
+(gravity, atmosphere, geodetic conversion).
+"""
+import os
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # house rule (this script touches no ROS)
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from iac_core import dynamics, earth  # noqa: E402
+from iac_core.atmosphere import Ussa76  # noqa: E402
+from iac_core.coupling import ImpedanceForce  # noqa: E402
+from iac_core.environment import Environment, LinearizedEnvironment  # noqa: E402
+from iac_core.gravity import Egm96Gravity  # noqa: E402
+from iac_core.vehicles import AircraftCommand, GliderCommand, load_vehicle  # noqa: E402
+
+DT_S = 0.02
+
+
+def timeit(fn, repeat, budget_s):
+    """(min, median) seconds per call of fn() over ``repeat`` batches of ~budget_s each."""
+    fn()
+    t0 = time.perf_counter()
+    fn()
+    once = max(time.perf_counter() - t0, 1e-7)
+    n = max(1, int(budget_s / once))
+    per = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        per.append((time.perf_counter() - t0) / n)
+    return min(per), statistics.median(per)
+
+
+class _StubEnv:
+    """Returns a fixed EnvSample: the cost of the dynamics code alone."""
+
+    def __init__(self, sample, omega):
+        self._s = sample
+        self.omega_ecef_radps = omega
+        self.earth_rotation = True
+        self.flat_earth_origin = None
+
+    def sample(self, r):
+        return self._s
+
+
+def build():
+    env = Environment(Egm96Gravity(8), Ussa76(), wind_ned_mps=(10.0, 5.0, 0.0))
+    lat, lon = math.radians(45.0), math.radians(10.0)
+    r_lv = earth.ecef_from_geodetic(lat, lon, 30000.0)
+    r_ac = earth.ecef_from_geodetic(lat, lon + 1e-3, 8000.0)
+    r_cd = earth.ecef_from_geodetic(lat - 1e-3, lon + 1e-3, 7800.0)
+    c = earth.dcm_ned_from_ecef(lat, lon)
+    cable = r_ac + np.linspace(0.0, 1.0, 22)[:, None] * (r_cd - r_ac)[None, :]   # cable points, ends included
+    pts25 = np.vstack((r_lv, r_ac, r_cd, cable))                                    # 3 vehicles + 22 cable points
+    v_lv = c.T @ np.array([600.0, 50.0, 80.0])
+    v_ac = c.T @ np.array([200.0, 5.0, 10.0])
+    v_cd = c.T @ np.array([198.0, 4.0, 12.0])
+    veh = {'lv': load_vehicle('lv'), 'ac': load_vehicle('ac'), 'cd': load_vehicle('cd')}
+    cmd = {'lv': GliderCommand(0.1, 0.2, 0.0), 'ac': AircraftCommand(0.5, 1.0, 0.05, 0.04),
+           'cd': GliderCommand(0.05, -0.1, 0.01)}
+    xs = {'lv': np.concatenate((r_lv, v_lv)), 'ac': np.concatenate((r_ac, v_ac)), 'cd': np.concatenate((r_cd, v_cd))}
+    lins, stubs = {}, {}
+    for k, x in xs.items():
+        s, g = env.sample_with_gradients(x[:3])
+        lins[k] = LinearizedEnvironment(s, g, x[:3], env.omega_ecef_radps)
+        stubs[k] = _StubEnv(s, env.omega_ecef_radps)
+    imp = ImpedanceForce(f0_ecef_N=c.T @ np.array([-2e4, 0.0, -5e3]), stiffness_Npm=-50.0 * np.eye(3),
+                         damping_Nspm=-20.0 * np.eye(3), r0_ecef_m=r_cd, v0_ecef_mps=v_cd)
+    stiff = ImpedanceForce(f0_ecef_N=c.T @ np.array([-2e4, 0.0, -5e3]), stiffness_Npm=-1e7 * np.eye(3),
+                           damping_Nspm=-1e4 * np.eye(3), r0_ecef_m=r_cd, v0_ecef_mps=v_cd)
+    return env, pts25, veh, cmd, xs, lins, stubs, imp, stiff
+
+
+def cases():
+    env, pts25, veh, cmd, xs, lins, stubs, imp, stiff = build()
+    r1 = xs['ac'][:3].copy()
+    alt25 = env.local_frame(pts25)[2]
+    out = [
+        ('Environment.sample 1 pt', lambda: env.sample(r1)),
+        ('Environment.sample 25 pts', lambda: env.sample(pts25)),
+        ('Environment.sample_with_gradients 1 pt', lambda: env.sample_with_gradients(r1)),
+        ('Environment.sample_with_gradients 25 pts', lambda: env.sample_with_gradients(pts25)),
+        ('LinearizedEnvironment.sample 1 pt', lambda: lins['ac'].sample(r1 + 1.0)),
+        ('Egm96Gravity.gravitation_ecef 1 pt', lambda: env.gravity.gravitation_ecef(r1)),
+        ('Egm96Gravity.gravitation_ecef 150 pts', lambda: env.gravity.gravitation_ecef(np.repeat(pts25, 6, 0))),
+        ('Ussa76.sample 1 pt', lambda: env.atmosphere.sample(alt25[:1])),
+        ('Ussa76.sample 50 pts', lambda: env.atmosphere.sample(np.concatenate((alt25, alt25)))),
+        ('earth.geodetic_from_ecef 1 pt', lambda: earth.geodetic_from_ecef(r1[None, :])),
+    ]
+    for k in ('lv', 'ac', 'cd'):
+        out.append((f'dynamics.step {k} LinearizedEnvironment',
+                    lambda k=k: dynamics.step(0.0, DT_S, xs[k], veh[k], cmd[k], lins[k])))
+    out.append(('dynamics.step cd LinearizedEnvironment + ImpedanceForce',
+                lambda: dynamics.step(0.0, DT_S, xs['cd'], veh['cd'], cmd['cd'], lins['cd'], imp)))
+    out.append(('dynamics.step cd LinearizedEnvironment + stiff ImpedanceForce',
+                lambda: dynamics.step(0.0, DT_S, xs['cd'], veh['cd'], cmd['cd'], lins['cd'], stiff)))
+    for k in ('lv', 'ac'):
+        out.append((f'dynamics.step {k} stub environment',
+                    lambda k=k: dynamics.step(0.0, DT_S, xs[k], veh[k], cmd[k], stubs[k])))
+    out.append(('dynamics.step ac full Environment',
+                lambda: dynamics.step(0.0, DT_S, xs['ac'], veh['ac'], cmd['ac'], env)))
+    out.append(('dynamics.vehicle_outputs ac LinearizedEnvironment',
+                lambda: dynamics.vehicle_outputs(0.0, xs['ac'], veh['ac'], cmd['ac'], lins['ac'])))
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--json', metavar='FILE', help='also write the results as JSON')
+    ap.add_argument('--repeat', type=int, default=7, help='batches per case (default 7)')
+    ap.add_argument('--budget', type=float, default=0.05, help='seconds per batch (default 0.05)')
+    ap.add_argument('--only', default='', help='run only cases whose name contains this text')
+    args = ap.parse_args(argv)
+    res = {}
+    width = 62
+    print(f'{"hot path":<{width}} {"min us":>10} {"median us":>10}')
+    for name, fn in cases():
+        if args.only and args.only not in name:
+            continue
+        lo, med = timeit(fn, args.repeat, args.budget)
+        res[name] = {'min_us': lo * 1e6, 'median_us': med * 1e6}
+        print(f'{name:<{width}} {lo * 1e6:10.1f} {med * 1e6:10.1f}', flush=True)
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as fh:
+            json.dump(res, fh, indent=1)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
