@@ -7,6 +7,7 @@
   single      (c) study 2 in single mode (all nodes in one process)
   monolithic  (d) study 2 with the monolithic iac_core reference runner (no ROS)
   skeleton_single  (extra) the skeleton in single mode
+  wait_strategies  (extra) round trip between two processes: raw wait set / EventsExecutor / spin_once
 
 Each entry: steps_per_s and real_time_factor over the stepping phase (first tick to last acknowledgement, from
 the clock master), cpu_per_step_us (CPU of all processes over the stepping phase / steps), wall_s of the
@@ -47,12 +48,34 @@ def run_case(name, args, out_root):
             'stepping_wall_s': s.get('wall_time_s'), 'wall_s': wall, 'mode': s.get('mode')}
 
 
+def wait_strategies(n, domain):
+    """Round-trip costs of the three wait strategies (iac_sim.waitbench, two processes each)."""
+    from iac_sim.waitbench import STRATEGIES
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    out = {}
+    for strat in STRATEGIES:
+        b = subprocess.Popen([sys.executable, '-m', 'iac_sim.waitbench', 'b', strat, str(n)], env=env,
+                             stdout=subprocess.PIPE, text=True)
+        time.sleep(0.3)
+        a = subprocess.run([sys.executable, '-m', 'iac_sim.waitbench', 'a', strat, str(n)], env=env,
+                           capture_output=True, text=True, timeout=300)
+        b_out, _ = b.communicate(timeout=120)
+        try:
+            ra, rb = json.loads(a.stdout.strip().splitlines()[-1]), json.loads(b_out.strip().splitlines()[-1])
+            out[strat] = {'wall_per_rt_us': ra['wall_per_rt_us'],
+                          'cpu_per_rt_us_per_process': (ra['cpu_per_rt_us'] + rb['cpu_per_rt_us']) / 2}
+        except (ValueError, IndexError, KeyError):
+            out[strat] = {'available': False, 'reason': (a.stderr.strip().splitlines() or ['no output'])[-1]}
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--json', required=True, help='output JSON file')
     ap.add_argument('--duration', type=float, default=5.0, help='sim time of the study-2 runs [s]')
     ap.add_argument('--skeleton-duration', type=float, default=10.0, help='sim time of the skeleton runs [s]')
-    ap.add_argument('--only', default='skeleton,processes,single,monolithic,skeleton_single',
+    ap.add_argument('--round-trips', type=int, default=3000, help='round trips per wait-strategy measurement')
+    ap.add_argument('--only', default='skeleton,processes,single,monolithic,skeleton_single,wait_strategies',
                     help='comma-separated subset of the cases')
     ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for the runs (default: $ROS_DOMAIN_ID or 1 + pid % 100)')
     args = ap.parse_args(argv)
@@ -66,7 +89,7 @@ def main(argv=None):
         'skeleton_single': ['--scenario', 'skeleton', '--mode', 'single', '--duration', str(args.skeleton_duration)],
     }
     wanted = [c.strip() for c in args.only.split(',') if c.strip()]
-    unknown = [c for c in wanted if c not in cases]
+    unknown = [c for c in wanted if c not in cases and c != 'wait_strategies']
     if unknown:
         ap.error(f'--only: unknown case(s) {unknown}; choose from {sorted(cases)}')
     try:
@@ -77,6 +100,11 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix='iac_bench_') as tmp:
         for name in wanted:
             print(f'bench: {name} ...', file=sys.stderr, flush=True)
+            if name == 'wait_strategies':
+                result[name] = wait_strategies(args.round_trips, domain)
+                for k, v in result[name].items():
+                    print(f'bench: wait strategy {k}: {v}', file=sys.stderr)
+                continue
             result[name] = run_case(name, cases[name] + (dom if name != 'monolithic' else []), tmp)
             r = result[name]
             if r['available']:

@@ -55,6 +55,10 @@ def parse_args(argv):
     args = ap.parse_args(argv)
     if args.domain_id is not None and not 0 <= args.domain_id <= 101:
         ap.error(f'--domain-id must be in 0..101 (Fast DDS default ports), got {args.domain_id}')
+    for name in ('step_timeout', 'startup_timeout'):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v >= 0.1):
+            ap.error(f'--{name.replace("_", "-")} must be a finite number >= 0.1 [s], got {v}')
     for name in ('duration', 'macro_step'):
         v = getattr(args, name)
         if v is not None and not (math.isfinite(v) and v > 0):

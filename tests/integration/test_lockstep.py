@@ -138,6 +138,22 @@ def test_participant_that_never_registers_is_named(tmp_path):
     assert 'start-up timeout after 2 s' in res['message'] and 'not registered: lv' in res['message']
 
 
+def test_master_that_dies_takes_nobody_hostage(tmp_path):
+    """A clock master that fails at start-up (dt_ns = 0 violates its range): the run fails naming it, promptly,
+    and every participant process is stopped (none is left waiting for ticks)."""
+    import time
+    specs = skeleton.node_specs(vehicles=('lv',), cable=None)
+    plan = make_plan(specs, out_dir=tmp_path, dt_ns=DT_NS, last_step=5, record=False, version='test')
+    plan[0].params['dt_ns'] = 0
+    t0 = time.monotonic()
+    res = Supervisor(plan, tmp_path).run(install_signals=False)
+    assert res['state'] == 'failed'
+    assert res['message'] == ('clock_master exited with code 1: clock_master: parameter dt_ns = 0 outside the '
+                              'allowed range [1, 3600000000000]')
+    assert all(c is not None for c in res['exit_codes'].values())   # every child reaped
+    assert time.monotonic() - t0 < 15.0   # start-up (~2-4 s) + 0.5 s grace + SIGTERM handling, not a timeout
+
+
 def test_participant_error_stops_the_run_and_names_it(tmp_path):
     specs = skeleton.node_specs(vehicles=('lv',), cable=None, vehicle_params={'lv': {'fail_at_step': 3}})
     res = run(tmp_path, specs=specs, last_step=50, record=False)

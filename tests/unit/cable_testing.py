@@ -44,7 +44,7 @@ def aircraft(t=0.0, v_ned=(0.0, 0.0, 0.0), r0=R0, c_body_from_ned=np.eye(3), ome
 class PointMassDevice:
     """A point-mass CD integrated with the cable impedance over each macro step (see module docstring)."""
 
-    def __init__(self, mass_kg, r_ecef_m, v_ecef_mps, g_ecef_mps2, f_ext=None, n_inner=4, scheme='trapezoid'):
+    def __init__(self, mass_kg, r_ecef_m, v_ecef_mps, g_ecef_mps2, f_ext=None, n_inner=1, scheme='trapezoid'):
         self.scheme = scheme
         self.m = float(mass_kg)
         self.r = np.array(r_ecef_m, dtype=float)

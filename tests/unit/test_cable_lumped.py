@@ -9,6 +9,7 @@ import pytest
 from cable_testing import PointMassDevice, aircraft, flat_env, ned, run_coupled, to_ned
 from iac_core.cable import LumpedMassCable, towed_equilibrium
 from iac_core.cable.base import CableEnds, CableParams, DeviceEnd, cable_frame
+from iac_core.errors import ConfigError
 
 G0 = 9.80665
 
@@ -27,7 +28,7 @@ WEIGHTLESS_PARAMS = CableParams(density_kgpm3=4.0 * MU / (math.pi * D_CABLE**2),
                                 phi_rad=math.radians(6.76))
 
 
-def _towed_run(params, cable_g, device_weight_n, n_seg=20, t_end=40.0, dt=0.02, c_extra=150.0, t_avg=10.0):
+def _towed_run(params, cable_g, device_weight_n, n_seg=20, t_end=40.0, dt=0.005, c_extra=150.0, t_avg=10.0):
     """AC at rest in a uniform 260 m/s wind (= towing at 260 m/s), CD with a quadratic drag that is 5000 N at
     260 m/s plus a weak test-only damper on its ground velocity (zero at equilibrium; ~critical for the slow
     trail-angle mode) to shorten settling. Returns the CD offset (NED) and tensions averaged over the last
@@ -43,7 +44,7 @@ def _towed_run(params, cable_g, device_weight_n, n_seg=20, t_end=40.0, dt=0.02, 
         return -kd * np.linalg.norm(vr) * vr + ned((0.0, 0.0, device_weight_n)) - c_extra * v
 
     dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), np.zeros(3), f_ext)
-    cab = LumpedMassCable(params, n_seg, device_mass_kg=135.0)
+    cab = LumpedMassCable(params, n_seg)
     cab.initialize(CableEnds(ac, dev.end()), env)
     hist = []
     n_steps = int(round(t_end / dt))
@@ -65,7 +66,8 @@ def weightless_settle():
 
 def test_weightless_towed_cable_settles_to_analytic(weightless_settle):
     """Closed-form weightless towed cable (README sec. 3): N = 20 lumped-mass cable, CD integrated with the
-    returned impedance at 20 ms macro steps, settles within 0.5 % of the analytic offsets and tension."""
+    returned impedance at 5 ms macro steps (the stable limit for N = 20, docs/cable.md), settles within 0.5 %
+    of the analytic offsets and tension."""
     off, t_ac, t_cd = weightless_settle
     behind, below = -off[0], off[2]
     assert abs(behind / REF_BEHIND_M - 1.0) < TOWED_TOL
@@ -114,11 +116,11 @@ def test_equilibrium_initialization_is_static():
     r_att = cable_frame(params, ac)[0]
     r_cd = r_att + ned((-eq.device_behind_m, 0.0, eq.device_below_m))
     ends = CableEnds(ac, DeviceEnd(r_cd, np.zeros(3)))
-    cab = LumpedMassCable(params, 20, device_mass_kg=None)
+    cab = LumpedMassCable(params, 20)
     cab.initialize(ends, env, mode='equilibrium', device_drag_N=DEVICE_DRAG_N, device_weight_N=DEVICE_WEIGHT_N)
     y0 = cab.get_state()
-    for k in range(50):
-        res = cab.step(0.02 * k, 0.02, ends, env)
+    for k in range(200):
+        res = cab.step(0.005 * k, 0.005, ends, env)
     drift = np.abs(cab.get_state()[:y0.size // 2] - y0[:y0.size // 2]).max()
     assert drift < 0.05           # m, vs 300 m of cable (a straight start would sag by tens of metres)
     assert res.outputs.tension_aircraft_N == pytest.approx(eq.tension_aircraft_N, rel=1e-2)
@@ -126,18 +128,21 @@ def test_equilibrium_initialization_is_static():
 
 def test_pendulum_period():
     """Short cable with a heavy end mass swings with 2 pi sqrt(l/g) within 2 % (README sec. 3). The CD
-    (100 kg point mass) is integrated with the returned impedance at 20 ms macro steps."""
+    (100 kg point mass) is integrated with the returned impedance at 5 ms macro steps. Cable: 10 m, 2 kg,
+    EA = 2e5 N (stretch 0.5 %, +0.25 % period), N = 4 (omega_node = 400 rad/s); the cable's own inertia
+    shortens the period by ~0.3 % (physical pendulum): both well inside 2 %."""
     length, m_cd = 10.0, 100.0
-    params = CableParams(length_m=length, mass_kg=0.5, youngs_modulus_Pa=2.0e11 * 0.05, density_kgpm3=7850.0,
+    area = 2.0 / length / 7850.0
+    params = CableParams(length_m=length, mass_kg=2.0, youngs_modulus_Pa=2.0e5 / area, density_kgpm3=7850.0,
                          cd_normal=0.0, cd_tangential=0.0, phi_rad=math.radians(85.0), damping_ratio=0.05)
     env = flat_env(0.0, g=G0)
     ac = aircraft()
     r_att, _, c_ce = cable_frame(params, ac)
     dev = PointMassDevice(m_cd, r_att + length * c_ce[0], np.zeros(3), ned((0.0, 0.0, G0)))
-    cab = LumpedMassCable(params, 5, device_mass_kg=m_cd)
+    cab = LumpedMassCable(params, 4)
     cab.initialize(CableEnds(ac, dev.end()), env)
     t_hist, x_hist = [], []
-    run_coupled(cab, dev, env, 0.02, 800, lambda t: ac,
+    run_coupled(cab, dev, env, 0.005, 2800, lambda t: ac,
                 lambda t, res, d: (t_hist.append(t), x_hist.append(to_ned(d.r - r_att)[0])))
     t, x = np.array(t_hist), np.array(x_hist)
     i = np.nonzero((x[:-1] < 0.0) & (x[1:] >= 0.0))[0]          # upward zero crossings
@@ -147,13 +152,13 @@ def test_pendulum_period():
     assert abs(period / (2.0 * math.pi * math.sqrt(length / G0)) - 1.0) < 0.02
 
 
-@pytest.mark.parametrize('n_seg, dt', [(5, 0.02), (20, 0.02), (80, 0.005)])
-def test_hanging_cable_static_stretch(n_seg, dt):
+@pytest.mark.parametrize('n_seg, dt, t_end', [(5, 0.02, 8.0), (20, 0.005, 8.0), (80, 0.001, 4.0)])
+def test_hanging_cable_static_stretch(n_seg, dt, t_end):
     """Hanging 300 m, 500 kg cable with the 135 kg CD at the end, EA = 4.459e7 N, uniform g0: the CD end
     stretches 0.02540 m (README sec. 3). The lumped model's stretch is exact for every N (tension varies
     linearly along the cable, and the sum over segments is the midpoint rule, exact for a linear integrand);
-    the tolerance is the reference's printed digits (+-0.5e-5 m) plus the settling residual. N = 80 runs at
-    5 ms macro steps: the coupled loop is stable for dt up to ~7 / sqrt(k_seg / m_node) (docs/cable.md)."""
+    the tolerance is the reference's printed digits (+-0.5e-5 m) plus the settling residual. Each N runs at
+    a macro step inside its stable coupling limit 2 / sqrt(k_seg / m_node) (docs/cable.md)."""
     params = CableParams(phi_rad=math.pi / 2, cd_normal=0.0, cd_tangential=0.0, damping_ratio=1.0)
     assert params.ea_N == pytest.approx(4.459e7, rel=1e-3)
     env = flat_env(0.0, g=G0)
@@ -161,9 +166,9 @@ def test_hanging_cable_static_stretch(n_seg, dt):
     r_att, _, c_ce = cable_frame(params, ac)
     dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), ned((0.0, 0.0, G0)),
                           f_ext=lambda r, v: -8000.0 * v)   # test-only damper on the CD (zero at rest)
-    cab = LumpedMassCable(params, n_seg, device_mass_kg=135.0)
+    cab = LumpedMassCable(params, n_seg)
     cab.initialize(CableEnds(ac, dev.end()), env)
-    run_coupled(cab, dev, env, dt, int(round(8.0 / dt)), lambda t: ac)
+    run_coupled(cab, dev, env, dt, int(round(t_end / dt)), lambda t: ac)
     stretch = np.linalg.norm(dev.r - r_att) - params.length_m
     assert stretch == pytest.approx(0.02540, abs=1e-5)
 
@@ -186,9 +191,9 @@ def _energy(cab, dev, r_att, g_ecef):
 # with the impedance is second order. With 2 ms macro steps (the brief's small-step integrator) the exchange
 # error measured is 2.4e-4 of the peak kinetic energy over 6 s (1.2e-4 at 1 ms); bound 1e-3.
 ENERGY_TOL = 1e-3
-# At 20 ms macro steps with the default damping (zeta = 0.02 at omega_max) the coupled run must stay bounded
-# and near-conservative (the damping removes ~0 of the swing energy, the coupling error ~0.6 % measured).
-ENERGY_TOL_20MS = 2e-2
+# At the largest allowed macro step (omega_node dt = 2) with the default damping (zeta = 0.02 at omega_max)
+# the coupled run must stay bounded and near-conservative.
+ENERGY_TOL_MAX_STEP = 1e-2
 
 
 def _swing(dt, t_end, n_seg, damping_ratio):
@@ -199,7 +204,7 @@ def _swing(dt, t_end, n_seg, damping_ratio):
     ac = aircraft()
     r_att, _, c_ce = cable_frame(params, ac)
     dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), g_ecef)
-    cab = LumpedMassCable(params, n_seg, device_mass_kg=135.0)
+    cab = LumpedMassCable(params, n_seg)
     cab.initialize(CableEnds(ac, dev.end()), env)
     e0, _ = _energy(cab, dev, r_att, g_ecef)
     es, ks = [], []
@@ -222,11 +227,21 @@ def test_energy_conserved_vacuum_no_damping():
     assert drift < ENERGY_TOL
 
 
-def test_energy_bounded_at_20ms_with_default_damping():
-    """The same swing at 20 ms macro steps, N = 20, default damping: bounded, near-conservative."""
-    drift, kmax = _swing(0.02, 10.0, 20, 0.02)
+def test_energy_bounded_at_max_macro_step_with_default_damping():
+    """The same swing at the largest allowed macro step of N = 10 (omega_node dt = 2), default damping:
+    bounded, near-conservative; one step beyond the limit is refused with a ConfigError."""
+    cab = LumpedMassCable(CableParams(), 10)
+    dt = cab.max_macro_step_s
+    assert dt == pytest.approx(2.0 / math.sqrt(cab.k_seg_Npm / cab.m_node_kg))
+    drift, kmax = _swing(dt, 10.0, 10, 0.02)
     assert kmax > 1e5
-    assert drift < ENERGY_TOL_20MS
+    assert drift < ENERGY_TOL_MAX_STEP
+    ac = aircraft()
+    r_att, _, c_ce = cable_frame(cab.params, ac)
+    ends = CableEnds(ac, DeviceEnd(r_att + 300.0 * c_ce[0], np.zeros(3)))
+    cab.initialize(ends, flat_env())
+    with pytest.raises(ConfigError, match='coupling limit'):
+        cab.step(0.0, 1.01 * dt, ends, flat_env())
 
 
 def test_impedance_matches_finite_differences():
@@ -247,7 +262,7 @@ def test_impedance_matches_finite_differences():
     y[y.size // 2:] += rng.normal(0.0, 0.5, y.size // 2)     # moving nodes (velocity terms of K)
     cab.set_state(y)
     f0 = cab.end_forces(ends, env).force_on_device_ecef_N
-    res = cab.step(0.0, 0.02, ends, env)
+    res = cab.step(0.0, 0.005, ends, env)
     cab.set_state(y)
     assert np.allclose(res.force_on_device_ecef_N, f0, rtol=0, atol=1e-9 * np.linalg.norm(f0))
     k_fd, c_fd = np.zeros((3, 3)), np.zeros((3, 3))
@@ -280,14 +295,14 @@ def test_derivative_and_step_agree():
     cab = LumpedMassCable(params, 10, device_mass_kg=None, drag_update='substep', substep_safety=0.1)
     cab.initialize(ends, env)
     y0 = cab.get_state()
-    sol = solve_ivp(lambda t, y: cab.derivative(t, y, ends, env)[0], (0.0, 0.2), y0, method='DOP853',
+    sol = solve_ivp(lambda t, y: cab.derivative(t, y, ends, env)[0], (0.0, 0.1), y0, method='DOP853',
                     rtol=1e-8, atol=1e-8)
     for k in range(10):
-        cab.step(0.02 * k, 0.02, ends, env)
+        cab.step(0.01 * k, 0.01, ends, env)
     n = y0.size // 2
     err = np.abs(cab.get_state()[:n] - sol.y[:n, -1]).max()
     moved = np.abs(sol.y[:n, -1] - y0[:n]).max()
-    assert moved > 0.1                  # m: the nodes move (sag, drag, the released axial wave)
+    assert moved > 0.03                 # m: the nodes move (sag, drag, the released axial wave)
     # symplectic Euler is first order; at h = 0.1 x the stability limit the axial wave released by the
     # straight start (omega ~ 345 rad/s, omega h ~ 0.1) carries ~2 % phase error: bound 5 %.
     assert err < 5e-2 * moved

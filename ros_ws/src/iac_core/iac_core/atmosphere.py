@@ -96,6 +96,9 @@ def _layer_bases():
 
 
 _T_B, _P_B = _layer_bases()
+#: pressure exponent g0 M0 / (R* L_M,b) of each layer (eq. 33a; 1 in place of L for the isothermal layers, which use
+#: eq. 33b)
+_EXPONENT_B = _GMR / np.where(_L_B == 0.0, 1.0, _L_B)
 
 # Table 8: M/M0 between 80 and 86 km geometric altitude (0.5 km steps), interpolated linearly in Z.
 _MM0_Z = np.arange(80000.0, 86000.0 + 1.0, 500.0)
@@ -140,7 +143,7 @@ def ussa76_kinetic_temperature_upper(z_m):
     t = np.full(z.shape, _T7_K)
     ell = (z > 91000.0) & (z <= 110000.0)
     u = (z - 91000.0) / _A_SMALL_M
-    t = np.where(ell, _TC_K + _A_K * np.sqrt(np.clip(1.0 - u * u, 0.0, None)), t)
+    t = np.where(ell, _TC_K + _A_K * np.sqrt(np.maximum(1.0 - u * u, 0.0)), t)
     lin = (z > 110000.0) & (z <= 120000.0)
     t = np.where(lin, _T10_K + _LK9 * (z - 110000.0), t)
     hi = z > 120000.0
@@ -186,31 +189,39 @@ class Ussa76(AtmosphereModel):
     def sample(self, alt_m):
         z = self._check(alt_m)
         low = z <= USSA76_Z_86_M
-        # --- lower atmosphere (evaluated everywhere on a clipped altitude, selected below) ---
-        zl = np.minimum(z, USSA76_Z_86_M)
-        h = geopotential_from_geometric(zl)
-        b = np.clip(np.searchsorted(_H_B, h, side='right') - 1, 0, len(_H_B) - 1)
-        hb, lb, tb, pb = _H_B[b], _L_B[b], _T_B[b], _P_B[b]
-        tm = tb + lb * (h - hb)
-        iso = lb == 0.0
-        with np.errstate(divide='ignore', invalid='ignore'):
-            p_grad = pb * (tb / tm) ** (_GMR / np.where(iso, 1.0, lb))
-        p_low = np.where(iso, pb * np.exp(-_GMR * (h - hb) / tb), p_grad)
-        rho_low = p_low * USSA76_M0 / (USSA76_R_STAR * tm)
-        t_low = tm * np.interp(zl, _MM0_Z, _MM0, left=1.0, right=_MM0[-1])
-        a_low = np.sqrt(GAMMA_AIR * USSA76_R_STAR * tm / USSA76_M0)
-        # --- upper atmosphere ---
-        zu = np.clip(z, USSA76_Z_86_M, USSA76_Z_MAX_M)
-        t_up = ussa76_kinetic_temperature_upper(zu)
-        p_up = np.exp(np.interp(zu, _UP_Z, _UP_LNP))
-        rho_up = np.exp(np.interp(zu, _UP_Z, _UP_LNRHO))
-        a_up = np.sqrt(GAMMA_AIR * R_AIR_JPKGK * t_up)
-        t = np.where(low, t_low, t_up)
+        n_low = int(np.count_nonzero(low))
+        # each branch is evaluated only if some point needs it (results are selected elementwise below)
+        if n_low:
+            # --- lower atmosphere (evaluated on a clipped altitude) ---
+            zl = np.minimum(z, USSA76_Z_86_M)
+            h = geopotential_from_geometric(zl)
+            b = np.maximum(np.searchsorted(_H_B, h, side='right') - 1, 0)        # layer index 0..6
+            hb, lb, tb, pb = _H_B[b], _L_B[b], _T_B[b], _P_B[b]
+            tm = tb + lb * (h - hb)
+            iso = lb == 0.0
+            p_grad = pb * (tb / tm) ** _EXPONENT_B[b]
+            p_low = np.where(iso, pb * np.exp(-_GMR * (h - hb) / tb), p_grad)
+            rho_low = p_low * USSA76_M0 / (USSA76_R_STAR * tm)
+            t_low = tm * np.interp(zl, _MM0_Z, _MM0, left=1.0, right=_MM0[-1])
+            a_low = np.sqrt(GAMMA_AIR * USSA76_R_STAR * tm / USSA76_M0)
+        if n_low < low.size:
+            # --- upper atmosphere ---
+            zu = np.minimum(np.maximum(z, USSA76_Z_86_M), USSA76_Z_MAX_M)
+            t_up = ussa76_kinetic_temperature_upper(zu)
+            p_up = np.exp(np.interp(zu, _UP_Z, _UP_LNP))
+            rho_up = np.exp(np.interp(zu, _UP_Z, _UP_LNRHO))
+            a_up = np.sqrt(GAMMA_AIR * R_AIR_JPKGK * t_up)
+        if n_low == low.size:
+            t, p, rho, a = t_low, p_low, rho_low, a_low
+        elif n_low == 0:
+            t, p, rho, a = t_up, p_up, rho_up, a_up
+        else:
+            t, p, rho, a = (np.where(low, t_low, t_up), np.where(low, p_low, p_up), np.where(low, rho_low, rho_up),
+                            np.where(low, a_low, a_up))
         mu = SUTHERLAND_BETA * t**1.5 / (t + SUTHERLAND_S_K)
         shape = np.shape(alt_m)
         f = lambda v: np.asarray(v, dtype=float).reshape(shape)  # noqa: E731
-        return AtmosphereSample(f(t), f(np.where(low, p_low, p_up)), f(np.where(low, rho_low, rho_up)),
-                                f(np.where(low, a_low, a_up)), f(mu))
+        return AtmosphereSample(f(t), f(p), f(rho), f(a), f(mu))
 
 
 ATMOSPHERE_MODELS = ('ussa76', 'constant')

@@ -175,7 +175,7 @@ def _forces(v_list, vehicle, cmd, rho, a_sound, wind, c_ne, full=False, c_bn=Non
         xw, yw, zw = tuple(c_we[0]), tuple(c_we[1]), tuple(c_we[2])
         if vmag > _V_MIN_MPS:
             _, _, _, y0, z0 = _wind_axes(vair, vmag, c_ne, 0.0)
-            mu = math.atan2(-float(np.dot(zw, y0)), float(np.dot(zw, z0)))
+            mu = math.atan2(-(zw[0] * y0[0] + zw[1] * y0[1] + zw[2] * y0[2]), zw[0] * z0[0] + zw[1] * z0[1] + zw[2] * z0[2])
         else:
             mu = 0.0
     details = dict(airspeed_mps=vmag, mach=mach, dynamic_pressure_Pa=qs / vehicle.reference_area_m2,
@@ -479,7 +479,7 @@ def vehicle_outputs(t, x, vehicle, command, env, f_ext_ecef_N=None):
     fe = np.zeros(3) if f_ext_ecef_N is None else np.asarray(f_ext_ecef_N, dtype=float).reshape(3)
     m = vehicle.mass_kg
     w = env.omega_ecef_radps
-    acc = (f + fe) / m + g - 2.0 * np.cross(w, v)
+    acc = (f + fe) / m + g - 2.0 * np.array(_cross(np.asarray(w, dtype=float).tolist(), v.tolist()))
     lat_gc, lon_gc, rad = geocentric_from_ecef(x[:3])
     r_ell = WGS84_A_M * WGS84_B_M / math.hypot(WGS84_B_M * math.cos(lat_gc), WGS84_A_M * math.sin(lat_gc))
     v_ned = c_ne @ v

@@ -59,10 +59,12 @@ def dcm_ned_from_ecef(lat_rad, lon_rad):
     lon = np.asarray(lon_rad, dtype=float)
     sl, cl = np.sin(lat), np.cos(lat)
     so, co = np.sin(lon), np.cos(lon)
-    row_n = np.stack((-sl * co, -sl * so, cl), axis=-1)
-    row_e = np.stack((-so, co, np.zeros_like(lat + lon)), axis=-1)
-    row_d = np.stack((-cl * co, -cl * so, -sl), axis=-1)
-    return np.stack((row_n, row_e, row_d), axis=-2)
+    nsl, ncl = -sl, -cl
+    c = np.empty((lat.shape if lat.shape == lon.shape else np.broadcast_shapes(lat.shape, lon.shape)) + (3, 3))
+    c[..., 0, 0], c[..., 0, 1], c[..., 0, 2] = nsl * co, nsl * so, cl          # north
+    c[..., 1, 0], c[..., 1, 1], c[..., 1, 2] = -so, co, 0.0                     # east
+    c[..., 2, 0], c[..., 2, 1], c[..., 2, 2] = ncl * co, ncl * so, nsl          # down
+    return c
 
 
 def omega_earth_ecef_radps(rotating=True):

@@ -93,7 +93,19 @@ def read_coefficients(path, degree, order=None):
 
 
 class SphericalHarmonics:
-    """Precomputed recursion factors for a (Cbar, Sbar) set of degree N; ``gravitation(r)`` evaluates."""
+    """Precomputed recursion factors for a (Cbar, Sbar) set of degree N; ``gravitation(r)`` evaluates.
+
+    Implementation: the pair (Vbar_nm, Wbar_nm) is carried as one complex number
+    ``Q_nm = Vbar_nm + i Wbar_nm = (a/r)^(n+1) Pbar_nm(sin phi) e^(i m lambda)``. The sectoral recursion is then
+    ``Q_mm = s_m (x + i y) a/r^2 Q_m-1,m-1`` (a cumulative product), the column recursion has real factors, and
+    each acceleration component is the real part of a fixed linear form in the Q_nm: with
+    ``K_nm = Cbar_nm - i Sbar_nm``, ``Re(K Q) = C V + S W`` and ``Im(K Q) = C W - S V``, so M&G eq. (3.33) reads
+    ``ax = Re sum(-f1 K Q_n+1,m+1 + f2 K Q_n+1,m-1)``, ``ay = Im sum(-f1 K Q_n+1,m+1 - f2 K Q_n+1,m-1)``,
+    ``az = Re sum(-fz K Q_n+1,m)`` (times GM/a^2). The constructor folds f1, f2, fz, K and GM/a^2 into one
+    (3, 2 (N+2)^2) real matrix acting on (Re Q, Im Q) (only its non-zero columns are kept), so an evaluation is the
+    recursion plus one product-and-sum; that sum runs per point in a fixed order (``einsum``, not a BLAS product whose
+    blocking depends on the batch size), so a point's result does not depend on the batch it is evaluated in.
+    """
 
     def __init__(self, cbar, sbar, gm_m3ps2, a_m):
         cbar = np.asarray(cbar, dtype=float)
@@ -117,6 +129,7 @@ class SphericalHarmonics:
             s_m = np.sqrt((2 * mm + 1) / (2 * mm))
         s_m[1] *= math.sqrt(2.0)
         self._s = s_m
+        self._diag0 = np.arange(big + 1)
         # acceleration factors over (n, m), n, m in 0..nmax
         n = np.arange(nmax + 1, dtype=float)[:, None]
         m = np.arange(nmax + 1, dtype=float)[None, :]
@@ -127,50 +140,53 @@ class SphericalHarmonics:
                            / (2 * n + 3))
         f2 = np.where(m == 0, 0.0, f2)
         fz = np.sqrt(np.clip((2 * n + 1) * (n + m + 1) * (n - m + 1), 0, None) / (2 * n + 3))
-        self._f1c = np.where(lower, f1 * cbar, 0.0)
-        self._f1s = np.where(lower, f1 * sbar, 0.0)
-        self._f2c = np.where(lower, f2 * cbar, 0.0)
-        self._f2s = np.where(lower, f2 * sbar, 0.0)
-        self._fzc = np.where(lower, fz * cbar, 0.0)
-        self._fzs = np.where(lower, fz * sbar, 0.0)
+        kc = np.where(lower, cbar - 1j * sbar, 0.0)      # K_nm = Cbar - i Sbar
+        # linear forms over Q_(n', m') (index n' (big+1) + m'): rows ax, ay (as Re of -i times), az
+        size = (big + 1) ** 2
+        forms = np.zeros((3, big + 1, big + 1), dtype=complex)
+        up = -f1 * kc                                    # terms in Q_n+1,m+1
+        dn = f2 * kc                                     # terms in Q_n+1,m-1 (zero at m = 0)
+        forms[0, 1:, 1:] += up
+        forms[0, 1:, :nmax] += dn[:, 1:]
+        forms[1, 1:, 1:] += up
+        forms[1, 1:, :nmax] -= dn[:, 1:]
+        forms[1] *= -1j                                  # Im(z) = Re(-i z)
+        forms[2, 1:, :nmax + 1] += -fz * kc
+        forms *= self.gm_m3ps2 / (self.a_m * self.a_m)
+        forms = forms.reshape(3, size)
+        # Re(F Q) = Re F Re Q - Im F Im Q, as one real form on the interleaved (Re Q, Im Q) of a complex array
+        forms = np.stack((forms.real, -forms.imag), axis=-1).reshape(3, 2 * size)
+        self._used = np.flatnonzero(np.any(forms != 0.0, axis=0))      # skip the structurally zero entries
+        self._forms = np.ascontiguousarray(forms[:, self._used])
 
     def gravitation(self, r_ecef_m):
         """Gravitational acceleration [m/s^2] at r_ecef_m (..., 3) (Earth-fixed frame of the coefficients)."""
         r_in = np.asarray(r_ecef_m, dtype=float)
         shape = r_in.shape
         r = r_in.reshape(-1, 3)
-        big, nmax = self._big, self.degree
+        big = self._big
         x, y, z = r[:, 0], r[:, 1], r[:, 2]
         r2 = x * x + y * y + z * z
         a = self.a_m
         xa, ya, za, rho2 = x * a / r2, y * a / r2, z * a / r2, a * a / r2
         npts = r.shape[0]
-        v = np.zeros((big + 1, big + 1, npts))
-        w = np.zeros((big + 1, big + 1, npts))
-        v[0, 0] = a / np.sqrt(r2)
-        for k in range(1, big + 1):                       # sectorals
-            v[k, k] = self._s[k] * (xa * v[k - 1, k - 1] - ya * w[k - 1, k - 1])
-            w[k, k] = self._s[k] * (xa * w[k - 1, k - 1] + ya * v[k - 1, k - 1])
-        for k in range(1, big + 1):                       # columns m = 0..k-1 at degree k, vectorized over m
-            ak = self._a[k, :k, None]
-            bk = self._b[k, :k, None]
-            if k >= 2:
-                v[k, :k] = ak * za * v[k - 1, :k] - bk * rho2 * v[k - 2, :k]
-                w[k, :k] = ak * za * w[k - 1, :k] - bk * rho2 * w[k - 2, :k]
-            else:
-                v[k, :k] = ak * za * v[k - 1, :k]
-                w[k, :k] = ak * za * w[k - 1, :k]
-        vp = v[1:nmax + 2]                                # degree n+1 rows, shape (nmax+1, big+1, N)
-        wp = w[1:nmax + 2]
-        vp_up, wp_up = vp[:, 1:nmax + 2], wp[:, 1:nmax + 2]          # m+1
-        vp_dn = np.concatenate((np.zeros_like(vp[:, :1]), vp[:, :nmax]), axis=1)   # m-1 (unused at m = 0)
-        wp_dn = np.concatenate((np.zeros_like(wp[:, :1]), wp[:, :nmax]), axis=1)
-        vp_0, wp_0 = vp[:, :nmax + 1], wp[:, :nmax + 1]              # m
-        es = 'nm,nmp->p'
-        ax = (-np.einsum(es, self._f1c, vp_up) - np.einsum(es, self._f1s, wp_up)
-              + np.einsum(es, self._f2c, vp_dn) + np.einsum(es, self._f2s, wp_dn))
-        ay = (-np.einsum(es, self._f1c, wp_up) + np.einsum(es, self._f1s, vp_up)
-              - np.einsum(es, self._f2c, wp_dn) + np.einsum(es, self._f2s, vp_dn))
-        az = -np.einsum(es, self._fzc, vp_0) - np.einsum(es, self._fzs, wp_0)
-        out = (self.gm_m3ps2 / (a * a)) * np.stack((ax, ay, az), axis=-1)
+        # Q_nm = Q_mm T_nm: the column recursion acts on the real factor T (T_mm = 1), points on the last axis
+        t = np.zeros((big + 1, big + 1, npts))
+        t[self._diag0, self._diag0] = 1.0
+        za_a = self._a[:, :, None] * za
+        rho2_b = self._b[:, :, None] * rho2
+        t[1, 0] = za_a[1, 0] * t[0, 0]          # columns m = 0..k-1 at degree k: T_km = A za T_k-1,m - B rho2 T_k-2,m
+        for k in range(2, big + 1):
+            t[k, :k] = za_a[k, :k] * t[k - 1, :k] - rho2_b[k, :k] * t[k - 2, :k]
+        # sectorals Q_mm = prod_{j <= m} (s_j (xa + i ya)) Q_00 as (Re, Im) = (Vbar_mm, Wbar_mm)
+        q00 = a / np.sqrt(r2)
+        qmm = np.empty((big + 1, 2, npts))
+        qmm[0, 0], qmm[0, 1] = q00, 0.0
+        sect = np.cumprod(self._s[1:, None] * (xa + 1j * ya)[None, :], axis=0) * q00[None, :]
+        qmm[1:, 0], qmm[1:, 1] = sect.real, sect.imag
+        q = t[:, :, None, :] * qmm[None, :, :, :]                   # q[n, m, Re | Im, point]
+        # one product-and-sum per point over the used (Re Q, Im Q) entries; einsum over a C-contiguous (point, entry)
+        # array sums each point in the same order whatever the batch size
+        used = np.ascontiguousarray(np.take(q.reshape(-1, npts), self._used, axis=0).T)
+        out = np.einsum('pk,ck->pc', used, self._forms)
         return out.reshape(shape)

@@ -24,7 +24,7 @@ from .atmosphere import AtmosphereModel
 from .constants import G0_MPS2, OMEGA_EARTH_RADPS, WGS84_A_M, WGS84_E2
 from .earth import dcm_ned_from_ecef, ecef_from_geodetic, geodetic_from_ecef
 from .errors import ConfigError, RangeError
-from .gravity import GravityModel, UniformGravity
+from .gravity import GravityModel, UniformGravity, centrifugal_ecef
 
 
 @dataclass(frozen=True)
@@ -136,47 +136,67 @@ class Environment:
         alt = h0 - d_ned[:, 2]
         return lat, lon, alt, np.broadcast_to(self._c0, (r.shape[0], 3, 3)).copy()
 
+    def _gravity(self, r, grav):
+        """Gravity (gravitation + centrifugal) at r (N, 3) given the gravitation there."""
+        if not self.earth_rotation:
+            return grav
+        if type(self.gravity).gravity_ecef is GravityModel.gravity_ecef:      # the base-class sum: reuse grav
+            return grav + centrifugal_ecef(r, self.omega_ecef_radps[2])
+        return self.gravity.gravity_ecef(r, self.omega_ecef_radps[2])
+
+    def _assemble(self, r, frame, grav, atm, n):
+        """EnvSample from the local frame, the gravitation and an atmosphere sample whose first n entries are r's."""
+        lat, lon, alt, c = frame
+        if self.wind_ned_mps.any():
+            wind_ecef = np.matmul(self.wind_ned_mps, c)          # C^T w per point: sum_j w_j C[n, j, i]
+        else:
+            wind_ecef = np.zeros((r.shape[0], 3))
+        fields = [getattr(atm, f) for f in _ATM_FIELDS]
+        if fields[0].shape[0] != n:
+            fields = [v[:n] for v in fields]
+        return EnvSample(lat, lon, alt, c, grav, self._gravity(r, grav), *fields, wind_ecef)
+
     def sample(self, r_ecef_m):
         """Environment at points r_ecef_m (N, 3) or (3,) -> EnvSample with leading axis N."""
         r = np.atleast_2d(np.asarray(r_ecef_m, dtype=float))
-        lat, lon, alt, c = self.local_frame(r)
-        atm = self.atmosphere.sample(alt)
-        grav = self.gravity.gravitation_ecef(r)
-        gravity = self.gravity.gravity_ecef(r, self.omega_ecef_radps[2]) if self.earth_rotation else grav
-        wind_ecef = np.einsum('nji,j->ni', c, self.wind_ned_mps)
-        return EnvSample(lat, lon, alt, c, grav, gravity, atm.temperature_K, atm.pressure_Pa,
-                         atm.density_kgpm3, atm.speed_of_sound_mps, atm.dynamic_viscosity_Pas, wind_ecef)
+        frame = self.local_frame(r)
+        return self._assemble(r, frame, self.gravity.gravitation_ecef(r), self.atmosphere.sample(frame[2]),
+                              r.shape[0])
 
     def sample_with_gradients(self, r_ecef_m):
         """(EnvSample, EnvGradients) at points r_ecef_m (N, 3) or (3,).
 
         Gravity gradient: central differences of the gravity model with step
-        ``GRAVITY_GRADIENT_STEP_M`` along each ECEF axis (one vectorized call for the 6N points); the
-        centrifugal part is added analytically (d/dr of -w x (w x r) = diag(w^2, w^2, 0)).
+        ``GRAVITY_GRADIENT_STEP_M`` along each ECEF axis; the centrifugal part is added analytically
+        (d/dr of -w x (w x r) = diag(w^2, w^2, 0)).
         Atmosphere: central differences in altitude with step ``ATMOSPHERE_DERIVATIVE_STEP_M``, one-sided
         where a step would leave the model's range (``z_min_m``/``z_max_m`` of the model, if it has them).
+        Cost: one vectorized gravitation call for the 7N points (r and its 6N perturbations) and one atmosphere call
+        for the 3N altitudes; each point's values do not depend on the batch, so the EnvSample equals ``sample(r)``.
         """
         r = np.atleast_2d(np.asarray(r_ecef_m, dtype=float))
-        smp = self.sample(r)
         n = r.shape[0]
         h = GRAVITY_GRADIENT_STEP_M
         steps = np.concatenate((np.eye(3) * h, -np.eye(3) * h))               # (6, 3)
-        pts = (r[:, None, :] + steps[None, :, :]).reshape(-1, 3)
-        gp = self.gravity.gravitation_ecef(pts).reshape(n, 6, 3)
+        pts = np.concatenate((r, (r[:, None, :] + steps[None, :, :]).reshape(-1, 3)))
+        g_all = self.gravity.gravitation_ecef(pts)
+        grav = g_all[:n]
+        gp = g_all[n:].reshape(n, 6, 3)
         # column j of the Jacobian: (g(r + h e_j) - g(r - h e_j)) / 2h  -> G[n, i, j]
         grad = np.transpose((gp[:, :3, :] - gp[:, 3:, :]) / (2.0 * h), (0, 2, 1))
         w2 = self.omega_ecef_radps[2] ** 2 if self.earth_rotation else 0.0
         grad_g = grad + np.diag([w2, w2, 0.0])[None, :, :]
-        alt = smp.alt_m
+        frame = self.local_frame(r)
+        alt = frame[2]
         dz = ATMOSPHERE_DERIVATIVE_STEP_M
         lo_lim = getattr(self.atmosphere, 'z_min_m', -np.inf)
         hi_lim = getattr(self.atmosphere, 'z_max_m', np.inf)
         z_lo = np.maximum(alt - dz, lo_lim)
         z_hi = np.minimum(alt + dz, hi_lim)
-        atm = self.atmosphere.sample(np.concatenate((z_lo, z_hi)))
+        atm = self.atmosphere.sample(np.concatenate((alt, z_lo, z_hi)))
         span = z_hi - z_lo
-        ders = [(getattr(atm, f)[n:] - getattr(atm, f)[:n]) / span for f in _ATM_FIELDS]
-        return smp, EnvGradients(grad, grad_g, *ders)
+        ders = [(getattr(atm, f)[2 * n:] - getattr(atm, f)[n:2 * n]) / span for f in _ATM_FIELDS]
+        return self._assemble(r, frame, grav, atm, n), EnvGradients(grad, grad_g, *ders)
 
 
 #: Order of the scalar outputs of the first-order expansion (LinearizedEnvironment): geodetic lat, lon, alt,

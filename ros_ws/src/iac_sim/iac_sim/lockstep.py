@@ -47,6 +47,7 @@ NS_PER_S = 1_000_000_000
 REGISTER_PERIOD_S = 0.1        # resend period of Register until the master answers ready
 _HOUSEKEEPING_S = 0.05         # longest blocking wait: bounds the latency of signals and timeouts
 FAIL_LINGER_S = 2.0            # a failed participant waits this long for the master's FAILED status
+_SUBS_VERSION = [0]            # bumped whenever an agent creates a subscription (the Runner rebuilds its wait set)
 GOODBYE_STEP = 2**63           # StepAck.step of a participant's last message ("done, exiting")
 _STAMP_LE = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
@@ -263,6 +264,7 @@ class Agent:
         the handler must accept both (``as_msg(item, type)``, ``stamp_of(item)``)."""
         sub = self.node.create_subscription(msg_type, topic, _noop, qos, raw=True)
         self._subs.append(_Sub(sub, handler, topic, msg_type, raw, self))
+        _SUBS_VERSION[0] += 1
         return sub
 
     def _publisher(self, msg_type, topic, qos):
@@ -291,7 +293,12 @@ class Agent:
         try:
             value = self.node.declare_parameter(name, default, d).value
         except Exception as exc:  # rclpy raises InvalidParameterValueException etc.: name the parameter
-            raise ConfigError(f'{self.name}: parameter {name}: {exc}') from None
+            given = getattr(self.node, '_parameter_overrides', {}).get(name)
+            given = given.value if given is not None else None
+            if lo is not None or hi is not None:
+                raise ConfigError(f'{self.name}: parameter {name} = {given!r} outside the allowed range '
+                                  f'[{lo}, {hi}]') from None
+            raise ConfigError(f'{self.name}: parameter {name} = {given!r}: {str(exc).splitlines()[0]}') from None
         if lo is not None and value < lo or hi is not None and value > hi:
             raise ConfigError(f'{self.name}: parameter {name} = {value!r} outside [{lo}, {hi}]')
         return value
@@ -457,6 +464,12 @@ class Participant(Agent):
     def _finish_run(self, state, message):
         if self.done:
             return
+        if self._current is not None and state != RunStatus.DONE:
+            k, t = self._current
+            missing = [i.topic for i in self._inputs if i.gated and t not in i.buffer]
+            if missing:   # diagnostics for the node's log: what this participant was still waiting for
+                print(f'{self.name}: run ended during step {k}, still waiting for: {", ".join(missing)}',
+                      file=sys.stderr, flush=True)
         try:
             self.on_finish(state, message)
         finally:
@@ -587,7 +600,6 @@ class Runner:
         self._by_ptr = {s.sub.handle.pointer: s for s in self._subs}
         self._srv_by_ptr = {srv.handle.pointer: (srv, h) for srv, h in self._srvs}
         self._ws = _rclpy.WaitSet(len(self._subs), 0, 0, 0, len(self._srvs), 0, self.context.handle)
-        self._nsubs = len(self._subs)
 
     def request_stop(self, reason):
         """Thread/signal-safe: the loop stops its agents at the next wake-up (<= 50 ms)."""
@@ -601,21 +613,27 @@ class Runner:
         srv_handles = [srv.handle for srv, _ in self._srvs]
         by_ptr, srv_by_ptr = self._by_ptr, self._srv_by_ptr
         next_poll = 0.0
+        agents = self.agents
+        monotonic = time.monotonic
+        version = _SUBS_VERSION[0]
         while True:
             while queue:
                 sink, item = queue.popleft()
                 if not sink.agent.done:
                     sink.handler(item)
-            live = [a for a in self.agents if not a.done]
-            if not live or (deadline is not None and time.monotonic() > deadline):
+            now = monotonic()
+            if deadline is not None and now > deadline:
                 return
             if self.stop_reason is not None and not self._stop_sent:
                 self._stop_sent = True          # once: agents may linger (the master waits for goodbyes)
-                for a in live:
-                    a.request_stop(self.stop_reason)
+                for a in agents:
+                    if not a.done:
+                        a.request_stop(self.stop_reason)
                 continue
-            now = time.monotonic()
             if now >= next_poll:
+                live = [a for a in agents if not a.done]
+                if not live:
+                    return
                 if self._parent_pid and os.getppid() != self._parent_pid:
                     self.request_stop(f'parent process {self._parent_pid} exited')
                 nxt = now + _HOUSEKEEPING_S
@@ -626,21 +644,21 @@ class Runner:
                 next_poll = nxt
                 if queue:
                     continue
-                if all(a.done for a in self.agents):
-                    return
-            if sum(len(a._subs) for a in self.agents) != self._nsubs:
+            elif all(a.done for a in agents):
+                return
+            if _SUBS_VERSION[0] != version:     # an agent created or destroyed a subscription: rebuild
                 self._build()
                 return self.run(deadline)
             if not handles and not srv_handles:
-                time.sleep(max(0.0, min(next_poll - time.monotonic(), _HOUSEKEEPING_S)))
+                time.sleep(max(0.0, min(next_poll - monotonic(), _HOUSEKEEPING_S)))
                 continue
             ws.clear_entities()
             for h in handles:
                 ws.add_subscription(h)
             for h in srv_handles:
                 ws.add_service(h)
-            timeout = max(0.0, min(next_poll - time.monotonic(), _HOUSEKEEPING_S))
-            ws.wait(int(timeout * 1e9))
+            timeout = next_poll - monotonic()
+            ws.wait(int(timeout * 1e9) if timeout > 0 else 0)
             for ptr in ws.get_ready_entities('subscription'):
                 s = by_ptr[ptr]
                 take = s.sub.handle.take_message
@@ -728,10 +746,9 @@ def participant_main(factory, argv=None):
         agent = factory()
         return run_agents([agent])
     except Exception as exc:  # one line on stderr, non-zero exit: run_sim names the node
-        name = agent.name if agent is not None else os.path.basename(argv[0])
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        if not msg.startswith(name):
-            msg = f'{name}: {msg}'
+        if agent is not None and not msg.startswith(agent.name):
+            msg = f'{agent.name}: {msg}'
         print(f'error: {msg}', file=sys.stderr, flush=True)
         return 1
     finally:

@@ -244,7 +244,11 @@ class Supervisor:
         t0 = time.monotonic()
         failure = None
         try:
-            self.start()
+            try:
+                self.start()
+            except BaseException:
+                self._shutdown(first_master=True, grace_s=0.5)   # never leave a half-started run behind
+                raise
             master = self._master()
             status_path = self.out_dir / 'status.json'
             while True:
@@ -266,7 +270,10 @@ class Supervisor:
                         while time.monotonic() < end and not self._status_final(status_path):
                             time.sleep(0.05)
                         break
-            self._shutdown(first_master=self.stop_signal is not None or failure is not None)
+            abnormal = self.stop_signal is not None or failure is not None
+            # the master ended without a final status (it crashed): nobody will tell the others, stop them now
+            crashed = master.returncode is not None and not self._status_final(status_path)
+            self._shutdown(first_master=abnormal, grace_s=0.5 if crashed else STOP_GRACE_S)
         finally:
             for sig, h in old.items():
                 signal.signal(sig, h)
@@ -308,11 +315,11 @@ class Supervisor:
             time.sleep(0.05)
         return all(c.reap() for c in self.children)
 
-    def _shutdown(self, first_master=False):
-        master = self._master()
-        if first_master and master.returncode is None:
+    def _shutdown(self, first_master=False, grace_s=STOP_GRACE_S):
+        master = next((c for c in self.children if c.name in ('clock_master', 'container')), None)
+        if first_master and master is not None and master.returncode is None:
             master.signal(signal.SIGTERM)       # master publishes STOPPED: everybody finishes, the bag closes
-        if self._wait_all(STOP_GRACE_S):
+        if self._wait_all(grace_s):
             return
         for c in self.children:
             c.signal(signal.SIGTERM)

@@ -113,8 +113,12 @@ class LumpedMassCable(CableModel):
     name = 'lumped_mass'
 
     def __init__(self, params, n_segments=20, substep_safety=0.9, omega_ecef_radps=None, max_substeps=200000,
-                 drag_update='macro', device_mass_kg=135.0):
+                 drag_update='macro', device_mass_kg=None, max_coupling_number=2.0):
         super().__init__(params)
+        if max_coupling_number is not None and not (np.isfinite(max_coupling_number) and max_coupling_number > 0):
+            raise ConfigError(f'cable.max_coupling_number must be a finite number > 0 or None, '
+                              f'got {max_coupling_number!r}')
+        self.max_coupling_number = max_coupling_number
         if device_mass_kg is not None and not (np.isfinite(device_mass_kg) and device_mass_kg > 0.0):
             raise ConfigError(f'cable.device_mass_kg must be a finite number > 0 or None, got {device_mass_kg!r}')
         self.device_mass_kg = None if device_mass_kg is None else float(device_mass_kg)
@@ -280,6 +284,18 @@ class LumpedMassCable(CableModel):
         a = self._interior_accel(f, v_int, omega)
         return np.concatenate((v_int.ravel(), a.ravel())), EndForces(f[0].copy(), np.zeros(3), f[-1].copy())
 
+    @property
+    def omega_node_radps(self):
+        """sqrt(k_seg / m_node): a node against its segment, the frequency that limits the macro step."""
+        return math.sqrt(self.k_seg_Npm / self.m_node_kg)
+
+    @property
+    def max_macro_step_s(self):
+        """Largest macro step for a stable exchange with a light end body: max_coupling_number / omega_node."""
+        if self.max_coupling_number is None:
+            return math.inf
+        return self.max_coupling_number / self.omega_node_radps
+
     def substeps_for(self, dt):
         """Number of internal sub-steps for a macro step dt."""
         if self.n_segments == 1 and self.device_mass_kg is None:
@@ -336,6 +352,11 @@ class LumpedMassCable(CableModel):
         if n_sub > self.max_substeps:
             raise ConfigError(f'lumped_mass needs {n_sub} sub-steps for dt = {dt} s, more than max_substeps = '
                               f'{self.max_substeps}')
+        if self.max_coupling_number is not None and self.n_segments > 1 and dt > self.max_macro_step_s:
+            raise ConfigError(f'lumped_mass macro step dt = {dt} s exceeds the stable coupling limit '
+                              f'{self.max_macro_step_s:.4g} s for n_segments = {self.n_segments} (omega_node dt <= '
+                              f'max_coupling_number = {self.max_coupling_number}; see docs/cable.md): use a smaller '
+                              'macro step or fewer segments')
         h = dt / n_sub
         ra, va, rc, vc = end_paths(self.params, ends, h * np.arange(n_sub + 1))
         x = np.empty((self.n_segments + 1, 6))             # nodes [r, v]
