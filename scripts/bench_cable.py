@@ -12,7 +12,8 @@ Prints and (with --json FILE) writes, per model (lumped_mass, rigid, modal_beam 
 
     {model: {real_time_factor, wall_s_per_sim_s, substeps_per_macro_step, resolution, scaling: {N: {...}}}}
 
-real_time_factor = simulated seconds per wall second at the default resolution. Scaling: lumped_mass
+real_time_factor = simulated seconds per wall second at the default resolution; lumped_mass runs at
+min(dt, its stable coupling limit max_macro_step_s), reported as macro_step_s. Scaling: lumped_mass
 segments 10/20/40/80, modal_beam modes 1/2/4, rigid load points 11/21/41. Goal (issue 3): >= 50x.
 
     bench_cable.py [--json FILE] [--sim-seconds S] [--dt S]
@@ -105,12 +106,14 @@ def _setup():
 
 def _run(model, option, value, env, params, eq, ac_at, r_cd0, v_cd0, dt, sim_s):
     cab = make_cable(model, params, **{option: value})
-    dev = _Device(r_cd0, v_cd0, env)
-    e0 = CableEnds(ac_at(0.0), dev.end())
-    try:
-        cab.initialize(e0, env, mode='equilibrium', equilibrium=eq)
-    except TypeError:
-        cab.initialize(e0, env, mode='straight')
+    dt = min(dt, 0.999 * getattr(cab, 'max_macro_step_s', math.inf))   # lumped_mass: its stable coupling limit
+    if model == 'lumped_mass':      # nodes on the towed equilibrium shape, the CD at its end
+        dev = _Device(r_cd0, v_cd0, env)
+        cab.initialize(CableEnds(ac_at(0.0), dev.end()), env, mode='equilibrium', equilibrium=eq)
+    else:                           # straight cable along the equilibrium chord (phi), the CD at its tip
+        r_att, _, c_ce = cable_frame(params, ac_at(0.0))
+        dev = _Device(r_att + params.length_m * c_ce[0], v_cd0, env)
+        cab.initialize(CableEnds(ac_at(0.0), dev.end()), env, mode='straight')
     n = int(round(sim_s / dt))
     warm = 5
     wall = 0.0
@@ -127,7 +130,7 @@ def _run(model, option, value, env, params, eq, ac_at, r_cd0, v_cd0, dt, sim_s):
         if k >= warm:
             wall += t2 - t1
             wall_env += t1 - t0
-    return {'wall_s_per_sim_s': wall / (n * dt), 'real_time_factor': n * dt / wall,
+    return {'wall_s_per_sim_s': wall / (n * dt), 'real_time_factor': n * dt / wall, 'macro_step_s': dt,
             'substeps_per_macro_step': int(res.substeps), 'env_sample_wall_s_per_sim_s': wall_env / (n * dt),
             'tension_aircraft_N': res.outputs.tension_aircraft_N}
 
@@ -156,14 +159,21 @@ def main(argv=None):
             continue
         scaling = {}
         for v in values:
-            r = _run(model, option, v, env, params, eq, ac_at, r_cd0, v_cd0, args.dt, args.sim_seconds)
-            scaling[str(v)] = {k: r[k] for k in ('wall_s_per_sim_s', 'real_time_factor', 'substeps_per_macro_step')}
-            print(f'{model:12s} {option}={v:<3d} wall/sim {r["wall_s_per_sim_s"]:.4f} s/s  RTF {r["real_time_factor"]:7.1f}'
+            try:
+                r = _run(model, option, v, env, params, eq, ac_at, r_cd0, v_cd0, args.dt, args.sim_seconds)
+            except Exception as exc:   # report, do not hide: a model that fails in the default loop
+                print(f'{model:12s} {option}={v}: FAILED {type(exc).__name__}: {exc}')
+                scaling[str(v)] = {'failed': f'{type(exc).__name__}: {exc}'}
+                continue
+            scaling[str(v)] = {k: r[k] for k in ('wall_s_per_sim_s', 'real_time_factor', 'substeps_per_macro_step',
+                                                 'macro_step_s')}
+            print(f'{model:12s} {option}={v:<3d} dt {r["macro_step_s"]:.4f} s  wall/sim {r["wall_s_per_sim_s"]:.4f} s/s'
+                  f'  RTF {r["real_time_factor"]:7.1f}'
                   f'  substeps {r["substeps_per_macro_step"]:3d}  (env sampling {r["env_sample_wall_s_per_sim_s"]:.4f} s/s)'
                   f'  T_ac {r["tension_aircraft_N"]:.0f} N')
         d = scaling[str(default)]
-        out[model] = dict(d, resolution={option: default}, scaling=scaling,
-                          goal_real_time_factor=50.0, meets_goal=bool(d['real_time_factor'] >= 50.0))
+        out[model] = dict(d, resolution={option: default}, scaling=scaling, goal_real_time_factor=50.0,
+                          meets_goal=bool(d.get('real_time_factor', 0.0) >= 50.0))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(out, indent=2))

@@ -5,7 +5,7 @@ Prints, for each hot path of the distributed runtime's macro step, the best (min
 median time per call; the minimum is the robust figure on a loaded machine. ``--json FILE`` also writes the
 numbers as {name: {"min_us": .., "median_us": ..}}.
 
-    .venv/bin/python scripts/bench_core.py [--json FILE] [--repeat 7] [--budget 0.05]
+    .venv/bin/python scripts/bench_core.py [--json FILE] [--repeat 15] [--budget 0.02] [--only TEXT]
 
 Paths: full ``Environment.sample`` (EGM96 degree 8 + USSA76) for 1 and 25 points,
 ``Environment.sample_with_gradients`` for 1 and 25 points (the environment node's per-step call),
@@ -97,12 +97,14 @@ def cases():
     env, pts25, veh, cmd, xs, lins, stubs, imp, stiff = build()
     r1 = xs['ac'][:3].copy()
     alt25 = env.local_frame(pts25)[2]
+    lin_s, lin_g = env.sample_with_gradients(r1)
     out = [
         ('Environment.sample 1 pt', lambda: env.sample(r1)),
         ('Environment.sample 25 pts', lambda: env.sample(pts25)),
         ('Environment.sample_with_gradients 1 pt', lambda: env.sample_with_gradients(r1)),
         ('Environment.sample_with_gradients 25 pts', lambda: env.sample_with_gradients(pts25)),
         ('LinearizedEnvironment.sample 1 pt', lambda: lins['ac'].sample(r1 + 1.0)),
+        ('LinearizedEnvironment construction', lambda: LinearizedEnvironment(lin_s, lin_g, r1, env.omega_ecef_radps)),
         ('Egm96Gravity.gravitation_ecef 1 pt', lambda: env.gravity.gravitation_ecef(r1)),
         ('Egm96Gravity.gravitation_ecef 150 pts', lambda: env.gravity.gravitation_ecef(np.repeat(pts25, 6, 0))),
         ('Ussa76.sample 1 pt', lambda: env.atmosphere.sample(alt25[:1])),
@@ -129,8 +131,8 @@ def cases():
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--json', metavar='FILE', help='also write the results as JSON')
-    ap.add_argument('--repeat', type=int, default=7, help='batches per case (default 7)')
-    ap.add_argument('--budget', type=float, default=0.05, help='seconds per batch (default 0.05)')
+    ap.add_argument('--repeat', type=int, default=15, help='batches per case (default 15)')
+    ap.add_argument('--budget', type=float, default=0.02, help='seconds per batch (default 0.02)')
     ap.add_argument('--only', default='', help='run only cases whose name contains this text')
     args = ap.parse_args(argv)
     res = {}

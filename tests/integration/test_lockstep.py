@@ -56,6 +56,8 @@ def test_skeleton_runs_across_processes_and_bag_decodes_with_rosbags_alone(proce
 
     # A typestore built from nothing but the definitions stored in the bag (no ROS, no iac_interfaces).
     from rosbags.rosbag2 import Reader
+
+    from iac_sim.recorder import typestore_from_bag
     with Reader(out / 'bag') as reader:
         conns = {c.topic: c for c in reader.connections}
         assert set(PER_STEP_TOPICS) <= set(conns)
@@ -65,6 +67,7 @@ def test_skeleton_runs_across_processes_and_bag_decodes_with_rosbags_alone(proce
             assert c.msgdef.data, f'{c.topic}: no message definition stored'
             types.update(get_types_from_msg(c.msgdef.data, c.msgtype))
         ts.register(types)
+        assert set(typestore_from_bag(out / 'bag').types) == set(ts.types)
         seen = {t: [] for t in PER_STEP_TOPICS}
         for c, t, raw in reader.messages():
             msg = ts.deserialize_cdr(raw, c.msgtype)

@@ -165,7 +165,7 @@ def test_hanging_cable_static_stretch(n_seg, dt, t_end):
     ac = aircraft()
     r_att, _, c_ce = cable_frame(params, ac)
     dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), ned((0.0, 0.0, G0)),
-                          f_ext=lambda r, v: -8000.0 * v)   # test-only damper on the CD (zero at rest)
+                          f_ext=lambda r, v: -8000.0 * v, n_inner=4)   # test-only damper (zero at rest)
     cab = LumpedMassCable(params, n_seg)
     cab.initialize(CableEnds(ac, dev.end()), env)
     run_coupled(cab, dev, env, dt, int(round(t_end / dt)), lambda t: ac)

@@ -240,3 +240,17 @@ def test_sample_with_gradients_sample_equals_sample():
     one = env.sample(r[3])
     for f in s.__dataclass_fields__:
         np.testing.assert_array_equal(getattr(one, f)[0], getattr(ref, f)[3], err_msg=f)
+
+
+def test_geodetic_one_point_path_equals_vectorized_path():
+    """geodetic_from_ecef on Python floats for one point gives the array path's numbers and types."""
+    rng = np.random.default_rng(7)
+    r = earth.ecef_from_geodetic(rng.uniform(-1.57, 1.57, 200), rng.uniform(-3.14, 3.14, 200),
+                                 rng.uniform(-5e3, 1e6, 200))
+    r = np.vstack((r, [[0.0, 0.0, 6.4e6], [0.0, 0.0, -6.3e6], [6.4e6, 0.0, 0.0]]))
+    batch = earth.geodetic_from_ecef(r)
+    for i in range(r.shape[0]):
+        one, row = earth.geodetic_from_ecef(r[i]), earth.geodetic_from_ecef(r[i:i + 1])
+        for k in range(3):
+            assert isinstance(one[k], np.float64) and row[k].shape == (1,)
+            assert one[k] == batch[k][i] and row[k][0] == batch[k][i]

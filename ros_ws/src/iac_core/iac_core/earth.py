@@ -11,6 +11,8 @@ All functions are vectorized: scalars or arrays of matching shape; positions hav
 Formulas: Hofmann-Wellenhof et al., GNSS (2008), sec. 10.2; the inverse uses a fixed-count
 fixed-point iteration on latitude that converges to < 1e-12 rad in 5 steps for |h| < 1000 km.
 """
+import math
+
 import numpy as np
 
 from .constants import OMEGA_EARTH_RADPS, WGS84_A_M, WGS84_E2
@@ -28,20 +30,35 @@ def ecef_from_geodetic(lat_rad, lon_rad, alt_m):
     return np.stack(((n + h) * c * np.cos(lon), (n + h) * c * np.sin(lon), (n * (1.0 - WGS84_E2) + h) * s), axis=-1)
 
 
+def _geodetic(x, y, z, sin, cos, sqrt, atan2, hypot):
+    """The fixed-point iteration of :func:`geodetic_from_ecef` on arrays or on Python floats (functions passed in)."""
+    p = hypot(x, y)
+    lon = atan2(y, x)
+    lat = atan2(z, p * (1.0 - WGS84_E2))
+    for _ in range(_GEODETIC_ITERATIONS):
+        s = sin(lat)
+        n = WGS84_A_M / sqrt(1.0 - WGS84_E2 * s * s)
+        lat = atan2(z + WGS84_E2 * n * s, p)
+    s, c = sin(lat), cos(lat)
+    h = p * c + z * s - WGS84_A_M * sqrt(1.0 - WGS84_E2 * s * s)
+    return lat, lon, h
+
+
+_VECTOR_FUNCS = (np.sin, np.cos, np.sqrt, np.arctan2, np.hypot)
+# one point: Python floats (numpy calls on 1-element arrays cost more than the arithmetic). math.sin/cos/sqrt are
+# correctly rounded like numpy's; atan2/hypot use numpy's own (math's differ in the last bit), so both paths give
+# identical numbers (tests/unit/test_fast_paths.py)
+_SCALAR_FUNCS = (math.sin, math.cos, math.sqrt, lambda y, x: float(np.arctan2(y, x)), lambda x, y: float(np.hypot(x, y)))
+
+
 def geodetic_from_ecef(r_ecef_m):
     """ECEF position [m] (..., 3) -> (geodetic latitude [rad], longitude [rad], height above ellipsoid [m])."""
     r = np.asarray(r_ecef_m, dtype=float)
-    x, y, z = r[..., 0], r[..., 1], r[..., 2]
-    p = np.hypot(x, y)
-    lon = np.arctan2(y, x)
-    lat = np.arctan2(z, p * (1.0 - WGS84_E2))
-    for _ in range(_GEODETIC_ITERATIONS):
-        s = np.sin(lat)
-        n = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * s * s)
-        lat = np.arctan2(z + WGS84_E2 * n * s, p)
-    s, c = np.sin(lat), np.cos(lat)
-    h = p * c + z * s - WGS84_A_M * np.sqrt(1.0 - WGS84_E2 * s * s)
-    return lat, lon, h
+    if r.shape == (3,) or r.shape == (1, 3):
+        x, y, z = r.reshape(3).tolist()
+        out = _geodetic(x, y, z, *_SCALAR_FUNCS)
+        return tuple(np.float64(v) for v in out) if r.ndim == 1 else tuple(np.array([v]) for v in out)
+    return _geodetic(r[..., 0], r[..., 1], r[..., 2], *_VECTOR_FUNCS)
 
 
 def geocentric_from_ecef(r_ecef_m):

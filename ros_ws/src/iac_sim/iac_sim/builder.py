@@ -280,12 +280,15 @@ def _init_cable(scenario, built, spec, env):
             r_cd = r_att + params.length_m * c_ce[0]
             w_ecef = ac_end.dcm_body_from_ecef.T @ ac_end.omega_body_radps
             x_cd = np.concatenate((r_cd, v_att + np.cross(w_ecef, r_cd - r_att)))
-        cab = cable_pkg.make_cable(spec.model, params, **dict(spec.options))
+        options = dict(spec.options)
+        if spec.model == 'rigid':
+            options.setdefault('device_mass_kg', cd.model.mass_kg)     # the penalty joint's frequency is w.r.t. it
+        cab = cable_pkg.make_cable(spec.model, params, **options)
         # the CD starts moving with the attachment: its acceleration is the AC's (the cable then balances its
         # aerodynamic loads); only the positions of ends0 matter downstream (cable request points at k = 0)
         ends = CableEnds(ac_end, device_end(x_cd, ac_end.a_ecef_mps2))
-        if spec.init == 'equilibrium' and spec.model == 'modal_beam':
-            x_cd = _beam_chord_point(params, ac_end, eq, x_cd)
+        if spec.init == 'equilibrium' and spec.model in ('modal_beam', 'rigid'):
+            x_cd = _beam_chord_point(params, ac_end, eq, x_cd, stretch=spec.model == 'modal_beam')
             ends = CableEnds(ac_end, device_end(x_cd, ac_end.a_ecef_mps2))
         _initialize_cable(cab, ends, env, spec.init, eq)
     except ScenarioError:
@@ -346,8 +349,8 @@ def _equilibrium(scenario, params, ac_end, ac, ac_cmd, cd, cd_cmd, env):
     return eq, params, x_cd
 
 
-def _beam_chord_point(params, ac_end, eq, x_cd):
-    """CD start point for the modal beam: on the statics chord (the beam's floating-frame x axis, phi = chord angle
+def _beam_chord_point(params, ac_end, eq, x_cd, stretch=True):
+    """CD start point for the modal beam and the rigid cable: on the statics chord (the beam's floating-frame x axis, phi = chord angle
     - pitch) at the unstretched length plus the static stretch of the mean tension (T L / EA).
 
     The one-mode-per-type beam cannot take the statics' curved shape; holding its tip at the curved shape's end
@@ -358,7 +361,7 @@ def _beam_chord_point(params, ac_end, eq, x_cd):
     from iac_core.cable.base import cable_frame
     r_att, v_att, c_ce = cable_frame(params, ac_end)
     t_mean = 0.5 * (eq.tension_aircraft_N + eq.tension_device_N)
-    length = params.length_m * (1.0 + t_mean / params.ea_N)
+    length = params.length_m * (1.0 + (t_mean / params.ea_N if stretch else 0.0))   # rigid: exactly L
     return np.concatenate((r_att + length * c_ce[0], x_cd[3:]))
 
 

@@ -62,6 +62,20 @@ def make_typestore(msg_dir=None):
     return ts
 
 
+def typestore_from_bag(bag_path):
+    """A rosbags typestore built only from the message definitions stored in the bag (no ROS, no
+    iac_interfaces needed): ``ts.deserialize_cdr(raw, connection.msgtype)`` decodes every message."""
+    from rosbags.rosbag2 import Reader
+    ts = get_typestore(Stores.EMPTY)
+    types = {}
+    with Reader(bag_path) as reader:
+        for c in reader.connections:
+            if c.msgdef.data:
+                types.update(get_types_from_msg(c.msgdef.data, c.msgtype))
+    ts.register(types)
+    return ts
+
+
 def msg_class(type_name):
     """rclpy message class of 'pkg/msg/Name'."""
     try:

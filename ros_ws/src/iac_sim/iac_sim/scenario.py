@@ -74,7 +74,8 @@ _CABLE_PARAMS = {
 _CABLE_OPTIONS = {
     'modal_beam': {'order': ('choice', 'first', 'second'), 'n_modes': ('int', 1, 4), 'n_points': ('odd', 3, 201)},
     'lumped_mass': {'n_segments': ('int', 1, 200)},
-    'rigid': {'n_points': ('int', 2, 201)},
+    'rigid': {'n_points': ('int', 2, 201), 'constraint_frequency_radps': ('float', 0.0, 1e4),
+              'constraint_damping_ratio': ('float', 0.0, 10.0)},   # device_mass_kg: the CD's mass (builder)
 }
 # Vehicle overrides passed to iac_core.vehicles.load_vehicle (see builder): name -> (lower, lower incl., upper, unit)
 _VEHICLE_OVERRIDES = {
@@ -604,6 +605,9 @@ def _cable(V, d, path, vehicles_raw):
             kind, *spec = allowed[k]
             if kind == 'choice':
                 out[k] = V.choice(x, _join(mp, k), spec)
+            elif kind == 'float':
+                out[k] = V.number(x, _join(mp, k), spec[0], spec[1], lo_incl=spec[0] != 0.0 or
+                                  k.endswith('ratio'))
             else:
                 out[k] = V.integer(x, _join(mp, k), *spec)
                 if kind == 'odd' and out[k] % 2 == 0:

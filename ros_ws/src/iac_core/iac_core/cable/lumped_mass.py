@@ -27,8 +27,14 @@ bounded (no numerical drift), which the conservation test checks. h = safety * t
 
 Impedance at the CD (``step``): K = dF_cd/dr_cd and C = dF_cd/dv_cd at the step start at the frozen cable
 state: the tangent stiffness of the last segment, K = -(dT/dl e e^T + T/l (I - e e^T)) (+ the dl/dt term
-of the damper), C = -(BA/l0) e e^T + the drag Jacobian of the end half segment. See docs/cable.md for why the
-instantaneous impedance is the one returned.
+of the damper, + the drag's dependence on the end tangent), C = -(BA/l0) e e^T + the drag Jacobian of the end
+half segment: exact derivatives, checked against finite differences.
+
+Coupling limit (docs/cable.md, "Coupling"): with a light CD the macro-step exchange is stable only for
+omega_node dt <= ~2 (omega_node = sqrt(k/m); measured), so ``step`` refuses dt > ``max_macro_step_s`` with a
+ConfigError (5.8 ms at N = 20). Option ``device_mass_kg``: integrate the CD mass as a dynamic end node inside
+the sub-steps (its other forces from the CD's a0), an experimental alternative (not more robust in the moving
+loop; not the default).
 """
 import math
 from types import SimpleNamespace
@@ -39,7 +45,7 @@ from ..constants import OMEGA_EARTH_RADPS
 from ..errors import ConfigError, StateError
 from .base import (CableEnds, CableModel, CableOutputs, CableStepResult, EndForces, cable_axis_body, cable_frame,
                    end_paths)
-from .drag import cable_drag_ecef_N, cable_drag_jacobian_Nspm, drag_forces_core
+from .drag import cable_drag_ecef_N, drag_forces_core
 
 
 _I0 = np.array([0, -2])     # first nodes of the two end segments
@@ -107,7 +113,9 @@ class LumpedMassCable(CableModel):
     """MoorDyn-style lumped-mass rope with ``n_segments`` segments (see the module docstring).
 
     Options: ``substep_safety`` (fraction of the symplectic-Euler stability limit, (0, 1]),
-    ``omega_ecef_radps`` (Earth rate for Coriolis if the env cannot tell), ``max_substeps`` per macro step.
+    ``omega_ecef_radps`` (Earth rate for Coriolis if the env cannot tell), ``max_substeps`` per macro step,
+    ``drag_update`` ('macro': drag evaluated at the step start and held; 'substep'), ``device_mass_kg``
+    (None: kinematic CD node; a mass: predictive dynamic CD node), ``max_coupling_number`` (2.0; None: no check).
     """
 
     name = 'lumped_mass'

@@ -24,7 +24,8 @@ import math
 import numpy as np
 
 from ..errors import ConfigError, StateError
-from .base import CableModel, CableOutputs, CableStepResult, EndForces, cable_axis_body, end_paths
+from .base import (CableModel, CableOutputs, CableStepResult, EndForces, body_vector_path_ecef, cable_axis_body,
+                   end_paths)
 from .drag import drag_forces_core
 from .lumped_mass import _check_dt, _check_ends, _finite, env_arrays
 
@@ -58,6 +59,8 @@ class RigidCable(CableModel):
         w[0] = w[-1] = 0.5 * w[0]
         self.weights_m = w                       # trapezoidal quadrature weights
         self._x_c_b = cable_axis_body(params)
+        self._off_b = np.asarray(params.attachment_offset_body_m, dtype=float)
+        self._has_offset = bool(np.any(self._off_b != 0.0))
         self._k = -self.k_p_Npm * np.eye(3)
         self._c = -self.c_p_Nspm * np.eye(3)
         self._last_ends = None
@@ -93,14 +96,23 @@ class RigidCable(CableModel):
         return r_att + rel, v_att + self.s_m[:, None] * wx
 
     def _frame(self, ends, tau=None):
-        """(r_att, v_att, x_c, w_ecef) at the step start, or extrapolated by tau."""
-        ac = ends.aircraft if tau is None else ends.extrapolate(tau).aircraft
-        c = ac.dcm_body_from_ecef
-        w_ecef = ac.omega_body_radps @ c
-        off = np.asarray(self.params.attachment_offset_body_m, dtype=float)
-        r_att = ac.r_ecef_m + off @ c
-        v_att = ac.v_ecef_mps + np.cross(ac.omega_body_radps, off) @ c
-        return r_att, v_att, self._x_c_b @ c, w_ecef
+        """(r_att, v_att, x_c, w_ecef) at the step start, or extrapolated by tau (as CableEnds.extrapolate)."""
+        ac = ends.aircraft
+        if tau is None:
+            c = ac.dcm_body_from_ecef
+            w_ecef = ac.omega_body_radps @ c
+            off = self._off_b
+            r_att = ac.r_ecef_m + off @ c
+            v_att = ac.v_ecef_mps + self._w_x_off(ac.omega_body_radps) @ c if self._has_offset else ac.v_ecef_mps
+            return r_att, v_att, self._x_c_b @ c, w_ecef
+        ra, va, _, _ = end_paths(self.params, ends, np.array([tau]))
+        x_c = body_vector_path_ecef(ac, [tau], self._x_c_b)[0]
+        w_ecef = body_vector_path_ecef(ac, [tau], ac.omega_body_radps)[0]
+        return ra[0], va[0], x_c, w_ecef
+
+    def _w_x_off(self, w):
+        o = self._off_b
+        return np.array([w[1] * o[2] - w[2] * o[1], w[2] * o[0] - w[0] * o[2], w[0] * o[1] - w[1] * o[0]])
 
     def _loads(self, pts, vel, x_c, g, rho, wind):
         """Per-point weight + drag (n, 3)."""
@@ -116,9 +128,11 @@ class RigidCable(CableModel):
         pts, vel = self._kinematics(r_att, v_att, x_c, w_ecef)
         f_cd = -self.k_p_Npm * (r_cd - pts[-1]) - self.c_p_Nspm * (v_cd - vel[-1])
         loads = self._loads(pts, vel, x_c, g, rho, wind)
-        rel = pts - r_att
+        # all points lie on s x_c: sum_i (s_i x_c) x load_i = x_c x sum_i s_i load_i
         f_ac = loads.sum(axis=0) - f_cd
-        m_ac = np.cross(rel, loads).sum(axis=0) + np.cross(rel[-1], -f_cd)
+        mom = self.s_m @ loads - self.params.length_m * f_cd
+        m_ac = np.array([x_c[1] * mom[2] - x_c[2] * mom[1], x_c[2] * mom[0] - x_c[0] * mom[2],
+                         x_c[0] * mom[1] - x_c[1] * mom[0]])
         return f_ac, m_ac, f_cd, pts, vel
 
     # ------------------------------------------------------------------ contract
@@ -155,11 +169,12 @@ class RigidCable(CableModel):
         # t + dt: the AC frame extrapolated, the CD on its reference path, the environment held
         r_att1, v_att1, x_c1, w1 = self._frame(ends, dt)
         _, _, rc, vc = end_paths(self.params, ends, np.array([dt]))
-        f_ac1, _, f_cd1, _, _ = self._forces(r_att1, v_att1, x_c1, w1, rc[0], vc[0], g, rho, wind)
+        f_ac1, _, f_cd1, pts1, vel1 = self._forces(r_att1, v_att1, x_c1, w1, rc[0], vc[0], g, rho, wind)
         if not (_finite(f_ac1) and _finite(f_cd1)):
             raise StateError('rigid cable force is not finite')
         self._last_ends = (ends, dt)
-        out = self.outputs(ends)
+        y_c1 = body_vector_path_ecef(ends.aircraft, [dt], (0.0, 1.0, 0.0))[0]
+        out = self._outputs_from(pts1, vel1, x_c1, y_c1, rc[0], f_ac1, f_cd1)
         return CableStepResult(f_ac0, m_ac0, f_cd0, (f_ac1 - f_ac0) / dt, (f_cd1 - f_cd0) / dt,
                                self._k.copy(), self._c.copy(), out, substeps=1)
 
@@ -192,10 +207,13 @@ class RigidCable(CableModel):
                                                                            np.zeros((n, 3)))
         f_ac, _, f_cd, _, _ = self._forces(r_att, v_att, x_c, w, ends.device.r_ecef_m, ends.device.v_ecef_mps,
                                            g, rho, wind)
-        c = ends.aircraft.dcm_body_from_ecef
-        y_c = np.array([0.0, 1.0, 0.0]) @ c
-        c_ce = np.stack((x_c, y_c, np.cross(x_c, y_c)))
-        dev = c_ce @ (ends.device.r_ecef_m - pts[-1])
+        y_c = ends.aircraft.dcm_body_from_ecef[1]
+        return self._outputs_from(pts, vel, x_c, y_c, ends.device.r_ecef_m, f_ac, f_cd)
+
+    def _outputs_from(self, pts, vel, x_c, y_c, r_cd, f_ac, f_cd):
+        z_c = np.array([x_c[1] * y_c[2] - x_c[2] * y_c[1], x_c[2] * y_c[0] - x_c[0] * y_c[2],
+                        x_c[0] * y_c[1] - x_c[1] * y_c[0]])
+        dev = np.stack((x_c, y_c, z_c)) @ (r_cd - pts[-1])
         kin = 0.5 * self.params.mass_per_length_kgpm * float(np.sum(self.weights_m * np.einsum('ij,ij->i', vel, vel)))
         strain = 0.5 * self.k_p_Npm * float(dev @ dev)
         return CableOutputs(pts, float(math.sqrt(f_ac @ f_ac)), float(math.sqrt(f_cd @ f_cd)), strain, kin,
