@@ -110,9 +110,10 @@ def _run(model, option, value, env, params, eq, ac_at, r_cd0, v_cd0, dt, sim_s):
     if model == 'lumped_mass':      # nodes on the towed equilibrium shape, the CD at its end
         dev = _Device(r_cd0, v_cd0, env)
         cab.initialize(CableEnds(ac_at(0.0), dev.end()), env, mode='equilibrium', equilibrium=eq)
-    else:                           # straight cable along the equilibrium chord (phi), the CD at its tip
+    else:   # straight cable along the equilibrium chord (phi), the CD at its tip (+ the beam's static stretch)
         r_att, _, c_ce = cable_frame(params, ac_at(0.0))
-        dev = _Device(r_att + params.length_m * c_ce[0], v_cd0, env)
+        stretch = 0.5 * (eq.tension_aircraft_N + eq.tension_device_N) / params.ea_N if model == 'modal_beam' else 0.0
+        dev = _Device(r_att + params.length_m * (1.0 + stretch) * c_ce[0], v_cd0, env)
         cab.initialize(CableEnds(ac_at(0.0), dev.end()), env, mode='straight')
     n = int(round(sim_s / dt))
     warm = 5

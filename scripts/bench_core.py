@@ -19,37 +19,57 @@ import os
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # house rule (this script touches no ROS)
 
 import argparse  # noqa: E402
+import importlib  # noqa: E402
+import importlib.util  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import statistics  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
+from types import SimpleNamespace  # noqa: E402
 
 import numpy as np  # noqa: E402
-
-from iac_core import dynamics, earth  # noqa: E402
-from iac_core.atmosphere import Ussa76  # noqa: E402
-from iac_core.coupling import ImpedanceForce  # noqa: E402
-from iac_core.environment import Environment, LinearizedEnvironment  # noqa: E402
-from iac_core.gravity import Egm96Gravity  # noqa: E402
-from iac_core.vehicles import AircraftCommand, GliderCommand, load_vehicle  # noqa: E402
 
 DT_S = 0.02
 
 
-def timeit(fn, repeat, budget_s):
-    """(min, median) seconds per call of fn() over ``repeat`` batches of ~budget_s each."""
+def _batch(fn, budget_s):
     fn()
     t0 = time.perf_counter()
     fn()
-    once = max(time.perf_counter() - t0, 1e-7)
-    n = max(1, int(budget_s / once))
-    per = []
+    return max(1, int(budget_s / max(time.perf_counter() - t0, 1e-7)))
+
+
+def timeit(fns, repeat, budget_s):
+    """[(min, median) seconds per call] of each fn in ``fns`` over ``repeat`` rounds of ~budget_s batches; the
+    functions take turns within each round, so a baseline and the current code see the same machine load."""
+    ns = [_batch(fn, budget_s) for fn in fns]
+    per = [[] for _ in fns]
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        per.append((time.perf_counter() - t0) / n)
-    return min(per), statistics.median(per)
+        for k, (fn, n) in enumerate(zip(fns, ns)):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            per[k].append((time.perf_counter() - t0) / n)
+    return [(min(p), statistics.median(p)) for p in per]
+
+
+def load_package(pkg='iac_core', path=None):
+    """Namespace of the modules the benchmark uses, from the installed ``iac_core`` or (``path``: a directory
+    holding another copy of the package, e.g. from ``git archive``) that copy imported as ``pkg``."""
+    if path is not None and pkg not in sys.modules:
+        spec = importlib.util.spec_from_file_location(pkg, os.path.join(path, '__init__.py'),
+                                                      submodule_search_locations=[path])
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[pkg] = mod
+        spec.loader.exec_module(mod)
+    m = {k: importlib.import_module(f'{pkg}.{k}') for k in ('dynamics', 'earth', 'atmosphere', 'coupling',
+                                                               'environment', 'gravity', 'vehicles')}
+    return SimpleNamespace(dynamics=m['dynamics'], earth=m['earth'], Ussa76=m['atmosphere'].Ussa76,
+                           ImpedanceForce=m['coupling'].ImpedanceForce, Environment=m['environment'].Environment,
+                           LinearizedEnvironment=m['environment'].LinearizedEnvironment,
+                           Egm96Gravity=m['gravity'].Egm96Gravity, GliderCommand=m['vehicles'].GliderCommand,
+                           AircraftCommand=m['vehicles'].AircraftCommand, load_vehicle=m['vehicles'].load_vehicle)
 
 
 class _StubEnv:
@@ -65,8 +85,9 @@ class _StubEnv:
         return self._s
 
 
-def build():
-    env = Environment(Egm96Gravity(8), Ussa76(), wind_ned_mps=(10.0, 5.0, 0.0))
+def build(P):
+    earth = P.earth
+    env = P.Environment(P.Egm96Gravity(8), P.Ussa76(), wind_ned_mps=(10.0, 5.0, 0.0))
     lat, lon = math.radians(45.0), math.radians(10.0)
     r_lv = earth.ecef_from_geodetic(lat, lon, 30000.0)
     r_ac = earth.ecef_from_geodetic(lat, lon + 1e-3, 8000.0)
@@ -77,27 +98,30 @@ def build():
     v_lv = c.T @ np.array([600.0, 50.0, 80.0])
     v_ac = c.T @ np.array([200.0, 5.0, 10.0])
     v_cd = c.T @ np.array([198.0, 4.0, 12.0])
-    veh = {'lv': load_vehicle('lv'), 'ac': load_vehicle('ac'), 'cd': load_vehicle('cd')}
-    cmd = {'lv': GliderCommand(0.1, 0.2, 0.0), 'ac': AircraftCommand(0.5, 1.0, 0.05, 0.04),
-           'cd': GliderCommand(0.05, -0.1, 0.01)}
+    veh = {k: P.load_vehicle(k) for k in ('lv', 'ac', 'cd')}
+    cmd = {'lv': P.GliderCommand(0.1, 0.2, 0.0), 'ac': P.AircraftCommand(0.5, 1.0, 0.05, 0.04),
+           'cd': P.GliderCommand(0.05, -0.1, 0.01)}
     xs = {'lv': np.concatenate((r_lv, v_lv)), 'ac': np.concatenate((r_ac, v_ac)), 'cd': np.concatenate((r_cd, v_cd))}
     lins, stubs = {}, {}
     for k, x in xs.items():
         s, g = env.sample_with_gradients(x[:3])
-        lins[k] = LinearizedEnvironment(s, g, x[:3], env.omega_ecef_radps)
+        lins[k] = P.LinearizedEnvironment(s, g, x[:3], env.omega_ecef_radps)
         stubs[k] = _StubEnv(s, env.omega_ecef_radps)
-    imp = ImpedanceForce(f0_ecef_N=c.T @ np.array([-2e4, 0.0, -5e3]), stiffness_Npm=-50.0 * np.eye(3),
+    imp = P.ImpedanceForce(f0_ecef_N=c.T @ np.array([-2e4, 0.0, -5e3]), stiffness_Npm=-50.0 * np.eye(3),
                          damping_Nspm=-20.0 * np.eye(3), r0_ecef_m=r_cd, v0_ecef_mps=v_cd)
-    stiff = ImpedanceForce(f0_ecef_N=c.T @ np.array([-2e4, 0.0, -5e3]), stiffness_Npm=-1e7 * np.eye(3),
+    stiff = P.ImpedanceForce(f0_ecef_N=c.T @ np.array([-2e4, 0.0, -5e3]), stiffness_Npm=-1e7 * np.eye(3),
                            damping_Nspm=-1e4 * np.eye(3), r0_ecef_m=r_cd, v0_ecef_mps=v_cd)
     return env, pts25, veh, cmd, xs, lins, stubs, imp, stiff
 
 
-def cases():
-    env, pts25, veh, cmd, xs, lins, stubs, imp, stiff = build()
+def cases(P):
+    """[(name, fn)] of the hot paths with the modules of namespace P (see load_package)."""
+    env, pts25, veh, cmd, xs, lins, stubs, imp, stiff = build(P)
+    earth, dynamics, LinearizedEnvironment = P.earth, P.dynamics, P.LinearizedEnvironment
     r1 = xs['ac'][:3].copy()
     alt25 = env.local_frame(pts25)[2]
     lin_s, lin_g = env.sample_with_gradients(r1)
+    pts175 = np.repeat(pts25, 7, axis=0) + np.tile(np.vstack((np.zeros(3), 10.0 * np.eye(3), -10.0 * np.eye(3))), (25, 1))
     out = [
         ('Environment.sample 1 pt', lambda: env.sample(r1)),
         ('Environment.sample 25 pts', lambda: env.sample(pts25)),
@@ -106,7 +130,7 @@ def cases():
         ('LinearizedEnvironment.sample 1 pt', lambda: lins['ac'].sample(r1 + 1.0)),
         ('LinearizedEnvironment construction', lambda: LinearizedEnvironment(lin_s, lin_g, r1, env.omega_ecef_radps)),
         ('Egm96Gravity.gravitation_ecef 1 pt', lambda: env.gravity.gravitation_ecef(r1)),
-        ('Egm96Gravity.gravitation_ecef 150 pts', lambda: env.gravity.gravitation_ecef(np.repeat(pts25, 6, 0))),
+        ('Egm96Gravity.gravitation_ecef 175 pts', lambda: env.gravity.gravitation_ecef(pts175)),
         ('Ussa76.sample 1 pt', lambda: env.atmosphere.sample(alt25[:1])),
         ('Ussa76.sample 50 pts', lambda: env.atmosphere.sample(np.concatenate((alt25, alt25)))),
         ('earth.geodetic_from_ecef 1 pt', lambda: earth.geodetic_from_ecef(r1[None, :])),
@@ -131,19 +155,32 @@ def cases():
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--json', metavar='FILE', help='also write the results as JSON')
-    ap.add_argument('--repeat', type=int, default=15, help='batches per case (default 15)')
+    ap.add_argument('--repeat', type=int, default=15, help='rounds per case (default 15)')
     ap.add_argument('--budget', type=float, default=0.02, help='seconds per batch (default 0.02)')
     ap.add_argument('--only', default='', help='run only cases whose name contains this text')
+    ap.add_argument('--baseline', metavar='DIR', help='another copy of the iac_core package directory (e.g. '
+                    '"git archive <rev> ros_ws/src/iac_core/iac_core | tar -x -C /tmp/base"), timed in turns '
+                    'with the current one')
     args = ap.parse_args(argv)
+    cur = cases(load_package())
+    base = dict(cases(load_package('iac_core_baseline', args.baseline))) if args.baseline else {}
     res = {}
     width = 62
-    print(f'{"hot path":<{width}} {"min us":>10} {"median us":>10}')
-    for name, fn in cases():
+    head = f'{"hot path":<{width}} {"min us":>10} {"median us":>10}'
+    print(head + (f' {"base min":>10} {"base med":>10} {"speed-up":>8}' if base else ''), flush=True)
+    for name, fn in cur:
         if args.only and args.only not in name:
             continue
-        lo, med = timeit(fn, args.repeat, args.budget)
+        fns = [fn] + ([base[name]] if name in base else [])
+        times = timeit(fns, args.repeat, args.budget)
+        (lo, med) = times[0]
         res[name] = {'min_us': lo * 1e6, 'median_us': med * 1e6}
-        print(f'{name:<{width}} {lo * 1e6:10.1f} {med * 1e6:10.1f}', flush=True)
+        line = f'{name:<{width}} {lo * 1e6:10.1f} {med * 1e6:10.1f}'
+        if len(times) > 1:
+            blo, bmed = times[1]
+            res[name].update(baseline_min_us=blo * 1e6, baseline_median_us=bmed * 1e6)
+            line += f' {blo * 1e6:10.1f} {bmed * 1e6:10.1f} {blo / lo:7.1f}x'
+        print(line, flush=True)
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as fh:
             json.dump(res, fh, indent=1)

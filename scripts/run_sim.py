@@ -46,8 +46,10 @@ def parse_args(argv):
                     help='override a scenario value (dotted key path, YAML value); repeatable')
     ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else 1 + pid %% 100)')
     ap.add_argument('--storage', choices=('mcap', 'sqlite3'), help='bag storage (default: the scenario\'s, else mcap)')
-    ap.add_argument('--step-timeout', type=float, default=10.0, help='a participant silent this long fails the run [s]')
+    ap.add_argument('--step-timeout', type=float, default=5.0, help='a participant silent this long fails the run [s]')
     ap.add_argument('--startup-timeout', type=float, default=60.0, help='all participants must register within [s]')
+    ap.add_argument('--stop-grace', type=float, default=5.0,
+                    help='after the run ended, time the nodes get to exit by themselves before SIGTERM/SIGKILL [s]')
     ap.add_argument('--no-progress', action='store_true', help='no progress output')
     ap.add_argument('--cable-points', type=int, default=21, help='skeleton only: cable interpolation points')
     ap.add_argument('--skeleton-fault', action='append', default=[], metavar='VEHICLE:PARAM=STEP',
@@ -55,7 +57,7 @@ def parse_args(argv):
     args = ap.parse_args(argv)
     if args.domain_id is not None and not 0 <= args.domain_id <= 101:
         ap.error(f'--domain-id must be in 0..101 (Fast DDS default ports), got {args.domain_id}')
-    for name in ('step_timeout', 'startup_timeout'):
+    for name in ('step_timeout', 'startup_timeout', 'stop_grace'):
         v = getattr(args, name)
         if not (math.isfinite(v) and v >= 0.1):
             ap.error(f'--{name.replace("_", "-")} must be a finite number >= 0.1 [s], got {v}')
@@ -187,13 +189,14 @@ def main(argv=None):
     out = Path(args.out).resolve()
     try:
         out.mkdir(parents=True, exist_ok=True)
-        clear_bag(out)
-        if (out / 'summary.json').exists():
-            (out / 'summary.json').unlink()
         domain = args.domain_id
         if domain is None:
             domain = int(os.environ['ROS_DOMAIN_ID']) if os.environ.get('ROS_DOMAIN_ID') else 1 + os.getpid() % 100
+        # validate the scenario before touching anything in --out (a bad scenario starts nothing, deletes nothing)
         specs, dt_ns, last_step, sf, name, storage, scen = resolve(args, out)
+        clear_bag(out)
+        if (out / 'summary.json').exists():
+            (out / 'summary.json').unlink()
         summary = {'scenario': name, 'scenario_file': str(sf), 'mode': args.mode, 'domain_id': domain,
                    'macro_step_s': dt_ns / NS_PER_S, 'duration_s': last_step * dt_ns / NS_PER_S,
                    'bag': str(out / 'bag'), 'storage': storage}
@@ -207,7 +210,8 @@ def main(argv=None):
                              scenario_file=sf, scenario_name=name, mode=args.mode,
                              step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout)
             progress = Progress(last_step * dt_ns / NS_PER_S, enabled=not args.no_progress)
-            sup = Supervisor(plan, out, mode=args.mode, domain_id=domain, progress=progress)
+            sup = Supervisor(plan, out, mode=args.mode, domain_id=domain, progress=progress,
+                             stop_grace_s=args.stop_grace)
             res = sup.run()
             summary['exit_codes'] = res['exit_codes']
             summary['cpu_total_s'] = res['cpu_total_s']

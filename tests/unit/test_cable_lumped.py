@@ -21,14 +21,14 @@ REF_BEHIND_M, REF_BELOW_M, REF_TENSION_N = 297.543, 35.292, 5172.30
 TOWED_TOL = 5e-3          # the issue's acceptance: within 0.5 % for N >= 20
 # Dynamic settle vs the static solver (same extensible physics): N = 20 lumps the drag at the nodes, which
 # moves the small sag (35 m from angles of 4-15 deg) by ~1e-3; the slowly decaying trail-angle mode leaves
-# ~1e-3 after 40 s, removed to first order by averaging over the last 10 s.
+# ~1e-3 after 30 s, removed to first order by averaging over the last 10 s.
 SETTLE_VS_STATIC_TOL = 2e-3
 MU = 500.0 / 300.0
 WEIGHTLESS_PARAMS = CableParams(density_kgpm3=4.0 * MU / (math.pi * D_CABLE**2), cd_normal=1.2, cd_tangential=0.0,
                                 phi_rad=math.radians(6.76))
 
 
-def _towed_run(params, cable_g, device_weight_n, n_seg=20, t_end=40.0, dt=0.005, c_extra=150.0, t_avg=10.0):
+def _towed_run(params, cable_g, device_weight_n, n_seg=20, t_end=30.0, dt=0.02, c_extra=150.0, t_avg=10.0):
     """AC at rest in a uniform 260 m/s wind (= towing at 260 m/s), CD with a quadratic drag that is 5000 N at
     260 m/s plus a weak test-only damper on its ground velocity (zero at equilibrium; ~critical for the slow
     trail-angle mode) to shorten settling. Returns the CD offset (NED) and tensions averaged over the last
@@ -66,8 +66,8 @@ def weightless_settle():
 
 def test_weightless_towed_cable_settles_to_analytic(weightless_settle):
     """Closed-form weightless towed cable (README sec. 3): N = 20 lumped-mass cable, CD integrated with the
-    returned impedance at 5 ms macro steps (the stable limit for N = 20, docs/cable.md), settles within 0.5 %
-    of the analytic offsets and tension."""
+    returned (macro-step, 'jacobian') impedance at 20 ms macro steps, settles within 0.5 % of the analytic
+    offsets and tension."""
     off, t_ac, t_cd = weightless_settle
     behind, below = -off[0], off[2]
     assert abs(behind / REF_BEHIND_M - 1.0) < TOWED_TOL
@@ -119,8 +119,8 @@ def test_equilibrium_initialization_is_static():
     cab = LumpedMassCable(params, 20)
     cab.initialize(ends, env, mode='equilibrium', device_drag_N=DEVICE_DRAG_N, device_weight_N=DEVICE_WEIGHT_N)
     y0 = cab.get_state()
-    for k in range(200):
-        res = cab.step(0.005 * k, 0.005, ends, env)
+    for k in range(50):
+        res = cab.step(0.02 * k, 0.02, ends, env)
     drift = np.abs(cab.get_state()[:y0.size // 2] - y0[:y0.size // 2]).max()
     assert drift < 0.05           # m, vs 300 m of cable (a straight start would sag by tens of metres)
     assert res.outputs.tension_aircraft_N == pytest.approx(eq.tension_aircraft_N, rel=1e-2)
@@ -128,7 +128,7 @@ def test_equilibrium_initialization_is_static():
 
 def test_pendulum_period():
     """Short cable with a heavy end mass swings with 2 pi sqrt(l/g) within 2 % (README sec. 3). The CD
-    (100 kg point mass) is integrated with the returned impedance at 5 ms macro steps. Cable: 10 m, 2 kg,
+    (100 kg point mass) is integrated with the returned impedance at 20 ms macro steps. Cable: 10 m, 2 kg,
     EA = 2e5 N (stretch 0.5 %, +0.25 % period), N = 4 (omega_node = 400 rad/s); the cable's own inertia
     shortens the period by ~0.3 % (physical pendulum): both well inside 2 %."""
     length, m_cd = 10.0, 100.0
@@ -142,7 +142,7 @@ def test_pendulum_period():
     cab = LumpedMassCable(params, 4)
     cab.initialize(CableEnds(ac, dev.end()), env)
     t_hist, x_hist = [], []
-    run_coupled(cab, dev, env, 0.005, 2800, lambda t: ac,
+    run_coupled(cab, dev, env, 0.02, 700, lambda t: ac,
                 lambda t, res, d: (t_hist.append(t), x_hist.append(to_ned(d.r - r_att)[0])))
     t, x = np.array(t_hist), np.array(x_hist)
     i = np.nonzero((x[:-1] < 0.0) & (x[1:] >= 0.0))[0]          # upward zero crossings
@@ -152,13 +152,13 @@ def test_pendulum_period():
     assert abs(period / (2.0 * math.pi * math.sqrt(length / G0)) - 1.0) < 0.02
 
 
-@pytest.mark.parametrize('n_seg, dt, t_end', [(5, 0.02, 8.0), (20, 0.005, 8.0), (80, 0.001, 4.0)])
+@pytest.mark.parametrize('n_seg, dt, t_end', [(5, 0.02, 8.0), (20, 0.02, 6.0), (80, 0.02, 4.0)])
 def test_hanging_cable_static_stretch(n_seg, dt, t_end):
     """Hanging 300 m, 500 kg cable with the 135 kg CD at the end, EA = 4.459e7 N, uniform g0: the CD end
     stretches 0.02540 m (README sec. 3). The lumped model's stretch is exact for every N (tension varies
     linearly along the cable, and the sum over segments is the midpoint rule, exact for a linear integrand);
-    the tolerance is the reference's printed digits (+-0.5e-5 m) plus the settling residual. Each N runs at
-    a macro step inside its stable coupling limit 2 / sqrt(k_seg / m_node) (docs/cable.md)."""
+    the tolerance is the reference's printed digits (+-0.5e-5 m) plus the settling residual. 20 ms macro
+    steps with the 'jacobian' coupling for every N."""
     params = CableParams(phi_rad=math.pi / 2, cd_normal=0.0, cd_tangential=0.0, damping_ratio=1.0)
     assert params.ea_N == pytest.approx(4.459e7, rel=1e-3)
     env = flat_env(0.0, g=G0)
@@ -191,12 +191,12 @@ def _energy(cab, dev, r_att, g_ecef):
 # with the impedance is second order. With 2 ms macro steps (the brief's small-step integrator) the exchange
 # error measured is 2.4e-4 of the peak kinetic energy over 6 s (1.2e-4 at 1 ms); bound 1e-3.
 ENERGY_TOL = 1e-3
-# At the largest allowed macro step (omega_node dt = 2) with the default damping (zeta = 0.02 at omega_max)
-# the coupled run must stay bounded and near-conservative.
-ENERGY_TOL_MAX_STEP = 1e-2
+# At 20 ms macro steps with the default damping (zeta = 0.02 at omega_max) the coupled run must stay bounded
+# and near-conservative: measured 4.3e-4 of the peak kinetic energy over 10 s (N = 20); bound 2e-3.
+ENERGY_TOL_20MS = 2e-3
 
 
-def _swing(dt, t_end, n_seg, damping_ratio):
+def _swing(dt, t_end, n_seg, damping_ratio, coupling='jacobian'):
     params = CableParams(cd_normal=0.0, cd_tangential=0.0, damping_ratio=damping_ratio,
                          phi_rad=math.radians(60.0))
     env = flat_env(0.0, g=G0)
@@ -204,7 +204,7 @@ def _swing(dt, t_end, n_seg, damping_ratio):
     ac = aircraft()
     r_att, _, c_ce = cable_frame(params, ac)
     dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), g_ecef)
-    cab = LumpedMassCable(params, n_seg)
+    cab = LumpedMassCable(params, n_seg, coupling=coupling)
     cab.initialize(CableEnds(ac, dev.end()), env)
     e0, _ = _energy(cab, dev, r_att, g_ecef)
     es, ks = [], []
@@ -220,33 +220,89 @@ def _swing(dt, t_end, n_seg, damping_ratio):
 
 def test_energy_conserved_vacuum_no_damping():
     """No drag, no damping, vacuum, uniform gravity: 300 m steel cable (N = 10) with the 135 kg CD swinging
-    from 30 deg (AC fixed), CD integrated with the step/impedance contract at 2 ms macro steps: total energy
-    constant to ENERGY_TOL of the peak kinetic energy."""
-    drift, kmax = _swing(0.002, 6.0, 10, 0.0)
+    from 30 deg (AC fixed), CD integrated with the step/impedance contract at 2 ms macro steps ('instantaneous'
+    coupling, omega_node dt = 0.34): total energy constant to ENERGY_TOL of the peak kinetic energy."""
+    drift, kmax = _swing(0.002, 6.0, 10, 0.0, coupling='instantaneous')
     assert kmax > 1e5                      # it really swings (J)
     assert drift < ENERGY_TOL
 
 
-def test_energy_bounded_at_max_macro_step_with_default_damping():
-    """The same swing at the largest allowed macro step of N = 10 (omega_node dt = 2), default damping:
-    bounded, near-conservative; one step beyond the limit is refused with a ConfigError."""
-    cab = LumpedMassCable(CableParams(), 10)
+def test_energy_bounded_at_20ms_with_default_damping():
+    """The same swing at 20 ms macro steps, N = 20, default damping ('jacobian' coupling): near-conservative."""
+    drift, kmax = _swing(0.02, 10.0, 20, 0.02)
+    assert kmax > 1e5
+    assert drift < ENERGY_TOL_20MS
+
+
+def test_instantaneous_coupling_refuses_unstable_macro_steps():
+    """The 'instantaneous' coupling is stable only for omega_node dt <= 2: larger steps raise ConfigError."""
+    cab = LumpedMassCable(CableParams(), 10, coupling='instantaneous')
     dt = cab.max_macro_step_s
     assert dt == pytest.approx(2.0 / math.sqrt(cab.k_seg_Npm / cab.m_node_kg))
-    drift, kmax = _swing(dt, 10.0, 10, 0.02)
-    assert kmax > 1e5
-    assert drift < ENERGY_TOL_MAX_STEP
+    assert LumpedMassCable(CableParams(), 10).max_macro_step_s == math.inf
     ac = aircraft()
     r_att, _, c_ce = cable_frame(cab.params, ac)
     ends = CableEnds(ac, DeviceEnd(r_att + 300.0 * c_ce[0], np.zeros(3)))
     cab.initialize(ends, flat_env())
+    cab.step(0.0, 0.99 * dt, ends, flat_env())
     with pytest.raises(ConfigError, match='coupling limit'):
         cab.step(0.0, 1.01 * dt, ends, flat_env())
 
 
+def test_jacobian_coupling_at_20ms_matches_1ms_reference():
+    """Towed at 260 m/s (AC moving, CD a 135 kg body with quadratic drag, no test damper), N = 20: the run at
+    20 ms macro steps ('jacobian' coupling) follows the 2 ms reference ('instantaneous' coupling, omega_node
+    dt = 0.7): CD position within 0.05 m and the mean AC-end tension within 0.5 % over 4 s. The effective axial
+    stiffness lies between the whole cable's EA/L and the end segment's EA/l0."""
+    params = CableParams(phi_rad=0.25)
+    env = flat_env(RHO_12KM, g=G0)
+    v_ac = ned((V_TOW, 0.0, 0.0))
+    eq = towed_equilibrium(V_TOW, RHO_12KM, DEVICE_DRAG_N, DEVICE_WEIGHT_N, params, gravity_mps2=G0)
+    kd = DEVICE_DRAG_N / V_TOW**2
+
+    def f_ext(r, v):
+        return -kd * np.linalg.norm(v) * v
+
+    def run(dt, coupling):
+        ac0 = aircraft(v_ned=(V_TOW, 0.0, 0.0))
+        r_att = cable_frame(params, ac0)[0]
+        dev = PointMassDevice(135.0, r_att + ned((-eq.device_behind_m, 0.0, eq.device_below_m)), v_ac,
+                              ned((0.0, 0.0, G0)), f_ext)
+        cab = LumpedMassCable(params, 20, coupling=coupling)
+        cab.initialize(CableEnds(ac0, dev.end()), env, mode='equilibrium', equilibrium=eq)
+        hist = {}
+
+        def cb(t, res, d):
+            key = int(round(t / 0.2))
+            if abs(t - 0.2 * key) < 1e-9:
+                hist[key] = (d.r - aircraft(t, v_ned=(V_TOW, 0.0, 0.0)).r_ecef_m, res.outputs.tension_aircraft_N,
+                             res.stiffness_device_Npm)
+        run_coupled(cab, dev, env, dt, int(round(4.0 / dt)), lambda t: aircraft(t, v_ned=(V_TOW, 0.0, 0.0)), cb)
+        return hist, cab
+
+    ref, _ = run(0.002, 'instantaneous')
+    big, cab = run(0.02, 'jacobian')
+    keys = sorted(set(ref) & set(big))
+    assert len(keys) >= 19
+    dpos = max(np.linalg.norm(ref[k][0] - big[k][0]) for k in keys)
+    t_ref = np.array([ref[k][1] for k in keys])
+    t_big = np.array([big[k][1] for k in keys])
+    assert dpos < 0.05
+    # the CD path agrees to millimetres (measured 2.6 mm); the AC-end tension agrees on average (measured
+    # 0.1 %), but the 20 ms run carries a bounded high-frequency ringing of the end segment (measured +-7 %,
+    # docs/cable.md), so each sample is only bounded at 15 %
+    assert abs(t_big.mean() / t_ref.mean() - 1.0) < 5e-3
+    assert np.max(np.abs(t_big / t_ref - 1.0)) < 0.15
+    k_eff = big[keys[-1]][2]
+    e = (big[keys[-1]][0]) / np.linalg.norm(big[keys[-1]][0])
+    k_ax = -e @ k_eff @ e
+    assert params.ea_N / params.length_m < k_ax < params.ea_N / cab.l0_m
+
+
 def test_impedance_matches_finite_differences():
-    """K = dF_cd/dr_cd and C = dF_cd/dv_cd returned by step agree with central finite differences of the
-    CD-end force at the same cable state (towed, drag on, nodes moving)."""
+    """K = dF_cd/dr_cd and C = dF_cd/dv_cd returned by step ('instantaneous' coupling; also
+    ``instantaneous_impedance``) agree with central finite differences of the CD-end force at the same cable
+    state (towed, drag on, nodes moving)."""
     params = CableParams(phi_rad=0.25)
     env = flat_env(RHO_12KM, g=G0, wind_ned=(-V_TOW, 0.0, 0.0))
     ac = aircraft()
@@ -254,7 +310,7 @@ def test_impedance_matches_finite_differences():
     r_att = cable_frame(params, ac)[0]
     r_cd = r_att + ned((-eq.device_behind_m, 0.3, eq.device_below_m + 0.05))
     v_cd = ned((0.5, -0.3, 0.2))
-    cab = LumpedMassCable(params, 20)
+    cab = LumpedMassCable(params, 20, coupling='instantaneous')
     ends = CableEnds(ac, DeviceEnd(r_cd, v_cd))
     cab.initialize(ends, env, mode='equilibrium', equilibrium=eq)
     y = cab.get_state()
@@ -281,6 +337,8 @@ def test_impedance_matches_finite_differences():
     assert np.linalg.norm(res.stiffness_device_Npm - k_fd) < 1e-5 * np.linalg.norm(k_fd)
     assert np.linalg.norm(res.damping_device_Nspm - c_fd) < 1e-6 * np.linalg.norm(c_fd)
     assert np.linalg.norm(k_fd) > 1e6      # taut last segment: EA/l0 ~ 3e6 N/m
+    k_i, c_i = cab.instantaneous_impedance(ends, env)
+    assert np.allclose(k_i, res.stiffness_device_Npm) and np.allclose(c_i, res.damping_device_Nspm)
 
 
 def test_derivative_and_step_agree():

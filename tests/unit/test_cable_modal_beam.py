@@ -151,7 +151,7 @@ def test_displacement_controlled_joint_converges_like_one_over_k():
     d = 0.05
     ka = p.ea_N / p.length_m * math.pi**2 / 8               # one sine mode's tip stiffness
     stretches = []
-    for k in (1e5, 1e6, 1e7):
+    for k in (1e6, 1e7, 1e8):           # >> K_a = 1.8e5 N/m, where d - stretch = d K_a / (k + K_a) ~ 1/k
         mb = ModalBeamCable(p, joint_stiffness_Npm=k)
         q = mb.static_equilibrium(_ends_at_tip(p, _aircraft(), offset_m=(d, 0, 0)), env)
         stretches.append(q[0])
@@ -207,7 +207,9 @@ def test_second_order_static_lateral_deflection_under_tip_load():
     L = p.length_m
     k_b = p.ei_Nm2 * shapes.CANTILEVER_BETA_L_REFERENCE[0]**4 / L**3 + t_n * 4.647778 / L
     # the geometric stiffness is linear in T only while the foreshortening is small: exact fixed point below
-    assert abs(q2[1] * 2.0 / (2.0 * p_n / k_b) - 1) < 1e-5
+    # tip deflection phi_L b = 4 P / k_b (phi_L = 2); 1e-5: README integral to 7 digits + foreshortening
+    # of the axial coordinate (b^2 S_L / 2L ~ 1e-3 m) changing the fixed point by O(1e-7)
+    assert abs(2.0 * q2[1] / (4.0 * p_n / k_b) - 1) < 1e-5
     mb1 = ModalBeamCable(p)
     q1 = mb1.static_equilibrium(_ends_at_tip(p, ac), env, tip_force_ecef_N=f_tip)
     assert abs(2 * q1[1] / (4 * p_n / (p.ei_Nm2 * shapes.CANTILEVER_BETA_L_REFERENCE[0]**4 / L**3)) - 1) < 1e-9

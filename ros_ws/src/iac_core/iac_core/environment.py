@@ -160,8 +160,8 @@ class Environment:
         """Environment at points r_ecef_m (N, 3) or (3,) -> EnvSample with leading axis N."""
         r = np.atleast_2d(np.asarray(r_ecef_m, dtype=float))
         frame = self.local_frame(r)
-        return self._assemble(r, frame, self.gravity.gravitation_ecef(r), self.atmosphere.sample(frame[2]),
-                              r.shape[0])
+        atm = self.atmosphere.sample(frame[2])          # first: its RangeError is the message for a bad point
+        return self._assemble(r, frame, self.gravity.gravitation_ecef(r), atm, r.shape[0])
 
     def sample_with_gradients(self, r_ecef_m):
         """(EnvSample, EnvGradients) at points r_ecef_m (N, 3) or (3,).
@@ -176,6 +176,16 @@ class Environment:
         """
         r = np.atleast_2d(np.asarray(r_ecef_m, dtype=float))
         n = r.shape[0]
+        frame = self.local_frame(r)
+        alt = frame[2]
+        dz = ATMOSPHERE_DERIVATIVE_STEP_M
+        lo_lim = getattr(self.atmosphere, 'z_min_m', -np.inf)
+        hi_lim = getattr(self.atmosphere, 'z_max_m', np.inf)
+        z_lo = np.maximum(alt - dz, lo_lim)
+        z_hi = np.minimum(alt + dz, hi_lim)
+        atm = self.atmosphere.sample(np.concatenate((alt, z_lo, z_hi)))     # (RangeError first, as in sample)
+        span = z_hi - z_lo
+        ders = [(getattr(atm, f)[2 * n:] - getattr(atm, f)[n:2 * n]) / span for f in _ATM_FIELDS]
         h = GRAVITY_GRADIENT_STEP_M
         steps = np.concatenate((np.eye(3) * h, -np.eye(3) * h))               # (6, 3)
         pts = np.concatenate((r, (r[:, None, :] + steps[None, :, :]).reshape(-1, 3)))
@@ -186,16 +196,6 @@ class Environment:
         grad = np.transpose((gp[:, :3, :] - gp[:, 3:, :]) / (2.0 * h), (0, 2, 1))
         w2 = self.omega_ecef_radps[2] ** 2 if self.earth_rotation else 0.0
         grad_g = grad + np.diag([w2, w2, 0.0])[None, :, :]
-        frame = self.local_frame(r)
-        alt = frame[2]
-        dz = ATMOSPHERE_DERIVATIVE_STEP_M
-        lo_lim = getattr(self.atmosphere, 'z_min_m', -np.inf)
-        hi_lim = getattr(self.atmosphere, 'z_max_m', np.inf)
-        z_lo = np.maximum(alt - dz, lo_lim)
-        z_hi = np.minimum(alt + dz, hi_lim)
-        atm = self.atmosphere.sample(np.concatenate((alt, z_lo, z_hi)))
-        span = z_hi - z_lo
-        ders = [(getattr(atm, f)[2 * n:] - getattr(atm, f)[n:2 * n]) / span for f in _ATM_FIELDS]
         return self._assemble(r, frame, grav, atm, n), EnvGradients(grad, grad_g, *ders)
 
 

@@ -182,9 +182,9 @@ class CommandProcessor:
         target = self.scheduled(t_ns)
         target.update(self._external)
         cmd = self.model.make_command(target)
-        rate_limited = ()
-        if k > 0:
-            cmd, rate_limited = self.model.rate_limit_command(self.prev, cmd, self.dt_s)
+        # rate limits from the previously applied command (at k = 0: the scenario's initial command, so an
+        # external command cannot jump the vehicle at the first step either)
+        cmd, rate_limited = self.model.rate_limit_command(self.prev, cmd, self.dt_s)
         cmd, saturated = self.model.saturate_command(cmd)
         self.prev = cmd
         return CommandResult(cmd, saturated, rate_limited, rejected, self._ext_source or 'schedule')

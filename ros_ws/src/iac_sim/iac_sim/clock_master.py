@@ -28,7 +28,7 @@ from iac_core.errors import ConfigError
 from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTick
 
 from . import topics as T
-from .lockstep import GOODBYE_STEP, NS_PER_S, Agent, as_msg, parse_ack, participant_main, time_msg
+from .lockstep import END_PREFIX, GOODBYE_STEP, NS_PER_S, Agent, as_msg, parse_ack, participant_main, time_msg
 
 EXIT_CODES = {RunStatus.DONE: 0, RunStatus.FAILED: 1, RunStatus.STOPPED: 2}
 STATE_NAMES = {RunStatus.WAITING: 'waiting', RunStatus.RUNNING: 'running', RunStatus.DONE: 'done',
@@ -65,6 +65,8 @@ class ClockMaster(Agent):
         self.k = -1
         self.acked = set()
         self.goodbyes = set()
+        self.end_reason = None        # a participant's request_end reason
+        self.no_goodbye = None        # participants that never said goodbye after the end (set on exit)
         self.t_created = time.monotonic()
         self.t_first_tick = None
         self.cpu_first_tick = None
@@ -159,18 +161,22 @@ class ClockMaster(Agent):
             return
         if self.state != RunStatus.RUNNING:
             return
-        if error:
+        if error and not error.startswith(END_PREFIX):
             self._end(RunStatus.FAILED, f'participant "{participant}" failed at step {step}: {error}')
             return
         if step != self.k or participant not in self.registry:
             return
+        if error and self.end_reason is None:   # normal early end (Participant.request_end): k+1 is the last step
+            self.end_reason = error[len(END_PREFIX):]
+            self.last_step = min(self.last_step, self.k + 1)
         self.acked.add(participant)
         if len(self.acked) == len(self.expected):
             if self.k >= self.last_step:
                 self.wall_s = time.monotonic() - self.t_first_tick
                 self.stats = {'steps': self.k + 1, 'wall_s': self.wall_s,
                               'cpu_s': time.process_time() - self.cpu_first_tick}
-                self._end(RunStatus.DONE, f'completed {self.k + 1} steps')
+                self._end(RunStatus.DONE, f'completed {self.k + 1} steps' + (
+                    f'; ended early: {self.end_reason}' if self.end_reason else ''))
             else:
                 self._tick(self.k + 1)
 
@@ -210,6 +216,8 @@ class ClockMaster(Agent):
             # done when every participant said goodbye, or left the graph (no status subscriber matched any
             # more: a goodbye published just before exiting can be lost), or after linger_s
             if not waiting or not self._status_pub.get_subscription_count() or now - self.t_end > self.linger_s:
+                self.no_goodbye = sorted(waiting)   # status.json: who never answered the final status (hung?)
+                self._write_status_file()
                 self.finish(EXIT_CODES[self.state], self.message)
                 return None
         return now + 0.05
@@ -220,7 +228,8 @@ class ClockMaster(Agent):
                 'steps_completed': k_done + 1, 'last_step': self.last_step, 'dt_ns': self.dt_ns,
                 'sim_time_s': max(k_done, 0) * self.dt_ns / NS_PER_S,
                 'wall_s': (self.wall_s or (time.monotonic() - self.t_first_tick if self.t_first_tick else 0.0)),
-                'participants': sorted(self.registry), 'pids': self.pids}
+                'participants': sorted(self.registry), 'pids': self.pids,
+                **({'no_goodbye': self.no_goodbye} if self.no_goodbye is not None else {})}
 
     def _publish_status(self):
         d = self._status_dict()

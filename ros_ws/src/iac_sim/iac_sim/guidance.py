@@ -69,9 +69,12 @@ class MatchDescentGuidance(GuidanceLaw):
     with respect to the CD in the CD's NED frame: along-track offset ``dx`` (positive: LV ahead of the CD, along the
     AC's ground track) and height difference ``dh = h_LV - h_CD``.
 
-    * vertical: desired AC climb rate ``hdot_cmd = hdot_LV + k_h dh`` (saturated to +-hdot_max) -- the CD follows
-      the LV's sink rate and closes the height gap with time constant 1/k_h; pitch = trim pitch + the flight-path
-      angle asin(hdot_cmd / V) + k_gamma (gamma_cmd - gamma) (the semi-3-DOF AC flies its commanded attitude);
+    * vertical: desired AC climb rate ``hdot_cmd = hdot_LV + k_h dh``, limited to [-hdot_max, hdot_climb_max]:
+      while the LV is far above, the AC holds (nearly) level flight and the LV closes the height gap by its own
+      sink rate; as the gap shrinks the AC matches the LV's sink rate (the CD settles just below the LV instead of
+      the LV falling through its altitude). Pitch = trim pitch + asin(hdot_cmd / V) + k_gamma (gamma_cmd - gamma)
+      (the semi-3-DOF AC flies its commanded attitude; a large pitch-up would swing the clamped cable and the CD
+      down, hence the small climb limit);
     * along track: desired ground speed ``V_cmd = V_LV,horizontal + k_x dx``; throttle = trim + k_v (V_cmd - V),
       and below the trim throttle the spoilers open: ``c_a = 1 + k_ca (V - V_cmd)`` (speed brake).
     Gains are small-signal choices for the 747-like AC (phugoid period ~60-90 s): time constants of 5-20 s.
@@ -79,7 +82,8 @@ class MatchDescentGuidance(GuidanceLaw):
 
     PARAMETERS = {
         'k_h': (0.05, 0.0, 1.0, 'height-gap gain [1/s]'),
-        'hdot_max_mps': (40.0, 0.0, 200.0, 'climb/sink-rate command limit [m/s]'),
+        'hdot_max_mps': (60.0, 0.0, 200.0, 'sink-rate command limit [m/s]'),
+        'hdot_climb_max_mps': (1.0, 0.0, 50.0, 'climb-rate command limit [m/s]'),
         'k_gamma': (1.0, 0.0, 10.0, 'flight-path-angle error gain on pitch [-]'),
         'k_x': (0.05, 0.0, 1.0, 'along-track gap gain [1/s]'),
         'dv_max_mps': (30.0, 0.0, 100.0, 'speed command offset limit [m/s]'),
@@ -111,7 +115,7 @@ class MatchDescentGuidance(GuidanceLaw):
         dx = float(d_ned[:2] @ track)
         dh = float(s_lv.alt_m - s_cd.alt_m)
         hdot_lv = float(-v_lv_ned[2])
-        hdot_cmd = float(np.clip(hdot_lv + p['k_h'] * dh, -p['hdot_max_mps'], p['hdot_max_mps']))
+        hdot_cmd = float(np.clip(hdot_lv + p['k_h'] * dh, -p['hdot_max_mps'], p['hdot_climb_max_mps']))
         v_ac = float(np.linalg.norm(v_ac_ned))
         gamma = math.asin(max(-1.0, min(1.0, -v_ac_ned[2] / max(v_ac, 1e-6))))
         gamma_cmd = math.asin(max(-1.0, min(1.0, hdot_cmd / max(v_ac, 1e-6))))

@@ -49,10 +49,11 @@ _HOUSEKEEPING_S = 0.05         # longest blocking wait: bounds the latency of si
 FAIL_LINGER_S = 2.0            # a failed participant waits this long for the master's FAILED status
 _SUBS_VERSION = [0]            # bumped whenever an agent creates a subscription (the Runner rebuilds its wait set)
 GOODBYE_STEP = 2**63           # StepAck.step of a participant's last message ("done, exiting")
+END_PREFIX = 'end: '           # StepAck.error starting with this: a normal early end (Participant.request_end)
 _STAMP_LE = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
 
-__all__ = ['NS_PER_S', 'GOODBYE_STEP', 'stamp_ns', 'stamp_of', 'f64_array', 'parse_tick', 'parse_ack', 'as_msg', 'Output', 'time_msg', 'header', 'Agent', 'Participant', 'Runner', 'NodeSpec',
+__all__ = ['NS_PER_S', 'GOODBYE_STEP', 'END_PREFIX', 'stamp_ns', 'stamp_of', 'f64_array', 'parse_tick', 'parse_ack', 'as_msg', 'Output', 'time_msg', 'header', 'Agent', 'Participant', 'Runner', 'NodeSpec',
            'TopicSpec', 'participant_main', 'run_agents', 'parameters_from_dict', 'params_file_dict', 'ParticipantFailed']
 
 
@@ -375,6 +376,7 @@ class Participant(Agent):
         self._last_done = -1
         self._next_register = 0.0
         self._t_first_tick = None
+        self._end_request = None   # (reason, sent) of request_end()
         self._cpu_first_tick = None
         self._raw_subscription(T.TICK, StepTick, self._on_tick_bytes, T.QOS_CONTROL, raw=False)
         self._raw_subscription(T.REGISTER_ACK, RegisterAck, self._on_register_ack_bytes, T.QOS_CONTROL, raw=False)
@@ -417,6 +419,13 @@ class Participant(Agent):
 
     def on_finish(self, state, message):
         """The run ended (RunStatus state DONE / FAILED / STOPPED, or a signal)."""
+
+    def request_end(self, reason):
+        """End the run normally after the next step (e.g. ground impact): the ack of the current step carries
+        ``END_PREFIX + reason``; the clock master makes step k+1 the final one (its tick carries last_step = k+1,
+        everybody publishes the t_k+1 outputs and nothing integrates further) and ends DONE with the reason."""
+        if self._end_request is None:
+            self._end_request = [str(reason).splitlines()[0][:400] if str(reason) else 'end requested', False]
 
     def is_last_step(self, k):
         return self.last_step is not None and k >= self.last_step
@@ -492,6 +501,8 @@ class Participant(Agent):
             raise ParticipantFailed(f'{self.name}: tick {k} while step {self._current[0]} is still pending')
         self._ready = True
         self._start(dt_ns, last_step)
+        if last_step != self.last_step:    # the master shortened the run (a participant's request_end)
+            self.last_step = int(last_step)
         if self._t_first_tick is None:
             self._t_first_tick = time.perf_counter()
             self._cpu_first_tick = time.process_time()
@@ -533,7 +544,13 @@ class Participant(Agent):
         self._current = None
         self._last_done = k
         if self.ack_enabled:
-            self._ack_pub.publish(StepAck(stamp=time_msg(t), step=k, participant=self.name))
+            er = self._end_request
+            if er is not None and not er[1]:
+                er[1] = True
+                self._ack_pub.publish(StepAck(stamp=time_msg(t), step=k, participant=self.name,
+                                              error=END_PREFIX + er[0]))
+            else:
+                self._ack_pub.publish(StepAck(stamp=time_msg(t), step=k, participant=self.name))
         if self.is_last_step(k):
             self.stats = {'steps': k + 1, 'wall_s': time.perf_counter() - self._t_first_tick,
                           'cpu_s': time.process_time() - self._cpu_first_tick}

@@ -72,7 +72,8 @@ _CABLE_PARAMS = {
 }
 # Model-specific options passed to iac_core.cable.make_cable: name -> (kind, lower, upper)
 _CABLE_OPTIONS = {
-    'modal_beam': {'order': ('choice', 'first', 'second'), 'n_modes': ('int', 1, 4), 'n_points': ('odd', 3, 201)},
+    'modal_beam': {'order': ('choice', 'first', 'second'), 'n_modes': ('int', 1, 4), 'n_points': ('odd', 3, 201),
+                   'joint_stiffness_Npm': ('float', 0.0, 1e10), 'joint_damping_Nspm': ('float', 0.0, 1e8)},
     'lumped_mass': {'n_segments': ('int', 1, 200)},
     'rigid': {'n_points': ('int', 2, 201), 'constraint_frequency_radps': ('float', 0.0, 1e4),
               'constraint_damping_ratio': ('float', 0.0, 10.0)},   # device_mass_kg: the CD's mass (builder)

@@ -31,6 +31,7 @@ from .recorder import topic_entry
 STOP_GRACE_S = 5.0      # time the children get to finish cleanly after the master ended / was told to stop
 KILL_GRACE_S = 3.0      # after SIGTERM, before SIGKILL
 MASTER_REACT_S = 1.0    # after a child failed, time the master gets to publish FAILED itself
+MASTER_SLACK_S = 2.0    # the master's status file must change within its step (start-up) timeout + this
 
 
 def software_version():
@@ -110,8 +111,20 @@ class Child:
         if self.returncode is None:
             try:
                 os.killpg(self.pid, sig)     # its own process group (start_new_session): only what we started
+                if sig == signal.SIGTERM:
+                    os.killpg(self.pid, signal.SIGCONT)   # a stopped (SIGSTOP) process handles SIGTERM only then
             except ProcessLookupError:
                 pass
+
+    def describe_exit(self):
+        """'exited with code N' or 'was killed by SIGKILL'."""
+        rc = self.returncode
+        if rc is not None and rc < 0:
+            try:
+                return f'was killed by {signal.Signals(-rc).name}'
+            except ValueError:
+                return f'was killed by signal {-rc}'
+        return f'exited with code {rc}'
 
     def reason(self):
         """The child's one-line failure reason: its last 'error:' line, else its last line."""
@@ -170,8 +183,11 @@ class Supervisor:
     """Start a plan's processes, watch them, stop them. ``run()`` returns a result dict."""
 
     def __init__(self, plan, out_dir, *, mode='processes', domain_id=None, python=None, progress=None,
-                 total_time_s=0.0, extra_env=None, start_delays=None, omit=()):
-        """start_delays {name: s} and omit (names never started) exist for the tests of the handshake."""
+                 total_time_s=0.0, extra_env=None, start_delays=None, omit=(), stop_grace_s=STOP_GRACE_S):
+        """start_delays {name: s} and omit (names never started) exist for the tests of the handshake.
+        stop_grace_s: time the children get to finish by themselves once the run ended (then SIGTERM, SIGKILL)."""
+        self.stop_grace_s = float(stop_grace_s)
+        self.unresponsive = []    # children that had to be signalled after the grace (hung)
         self.plan, self.out_dir, self.mode = plan, Path(out_dir), mode
         self.start_delays = dict(start_delays or {})
         self.omit = set(omit)
@@ -243,6 +259,7 @@ class Supervisor:
                 old[sig] = signal.signal(sig, self._on_signal)
         t0 = time.monotonic()
         failure = None
+        master_hung = False
         try:
             try:
                 self.start()
@@ -251,20 +268,42 @@ class Supervisor:
                 raise
             master = self._master()
             status_path = self.out_dir / 'status.json'
+            step_to, start_to = self._master_timeouts()
+            t_watch, last_mtime = time.monotonic(), None
             while True:
                 time.sleep(0.05)
-                self.progress.update(_read_status(status_path))
+                status = _read_status(status_path)
+                self.progress.update(status)
                 for c in self.children:
                     c.reap()
                 if self.stop_signal is not None:
                     break
                 if master.returncode is not None:
                     break
+                # watchdog on the master itself: while running it rewrites status.json every progress period
+                try:
+                    mtime = status_path.stat().st_mtime_ns
+                except OSError:
+                    mtime = None
+                now = time.monotonic()
+                if mtime != last_mtime:
+                    t_watch, last_mtime = now, mtime
+                running = bool(status) and status.get('state') == 'running'
+                limit = (step_to if running else start_to) + MASTER_SLACK_S
+                if (running or mtime is None) and now - t_watch > limit:
+                    failure = (f'{master.name} stopped responding: no status update for {now - t_watch:.1f} s '
+                               f'(hung)')
+                    master_hung = True
+                    break
                 early = [c for c in self.children if c.returncode is not None and c is not master]
                 if early:
                     c = early[0]
                     if c.returncode != 0 or not self._status_final(status_path):
-                        failure = f'{c.name} exited with code {c.returncode} before the run ended: {c.reason()}'
+                        if c.returncode < 0:    # killed by a signal: its log holds no reason
+                            failure = f'{c.name} {c.describe_exit()} before the run ended'
+                        else:
+                            failure = (f'{c.name} exited with code {c.returncode} before the run ended: '
+                                       f'{c.reason()}')
                         # the master usually learned it too (error ack): let it end the run by itself first
                         end = time.monotonic() + MASTER_REACT_S
                         while time.monotonic() < end and not self._status_final(status_path):
@@ -273,7 +312,10 @@ class Supervisor:
             abnormal = self.stop_signal is not None or failure is not None
             # the master ended without a final status (it crashed): nobody will tell the others, stop them now
             crashed = master.returncode is not None and not self._status_final(status_path)
-            self._shutdown(first_master=abnormal, grace_s=0.5 if crashed else STOP_GRACE_S)
+            if master_hung:          # nobody ticks any more: stop everybody at once (SIGTERM + SIGCONT)
+                self._shutdown(first_master=False, grace_s=0.0)
+            else:
+                self._shutdown(first_master=abnormal, grace_s=0.5 if crashed else self.stop_grace_s)
         finally:
             for sig, h in old.items():
                 signal.signal(sig, h)
@@ -294,14 +336,29 @@ class Supervisor:
                                               f'{bad[0].reason()}'), 1
             else:
                 state, msg, code = 'done', status.get('message', 'done'), 0
+        elif (master.returncode or 0) < 0 and status.get('state') not in ('done', 'failed', 'stopped'):
+            state, msg, code = 'failed', f'{master.name} {master.describe_exit()} before the run ended', 1
         else:
             state = status.get('state', 'failed')
             msg = status.get('message') or f'clock_master exited with code {master.returncode}: {master.reason()}'
             code = 1
+        # hung = did not answer the master's final status (no goodbye) and did not exit within the grace
+        no_bye = status.get('no_goodbye')
+        hung = [n for n in self.unresponsive if n != master.name and (no_bye is None or n in no_bye)]
+        if code == 1 and hung and failure is None and status.get('state') == 'failed':
+            msg += f'; not responding (hung): {", ".join(hung)}'
         cpu = {c.name: (c.rusage.ru_utime + c.rusage.ru_stime) if c.rusage else None for c in self.children}
         return {'state': state, 'message': msg, 'exit_code': code, 'status': status,
                 'supervisor_wall_s': time.monotonic() - t0, 'cpu_total_s': cpu,
                 'exit_codes': {c.name: c.returncode for c in self.children}, 'stats': self.read_stats()}
+
+    def _master_timeouts(self):
+        """(step_timeout_s, startup_timeout_s) of the plan's clock master."""
+        for spec in self.plan:
+            if spec.role == 'clock_master':
+                return (float(spec.params.get('step_timeout_s', 10.0)),
+                        float(spec.params.get('startup_timeout_s', 60.0)))
+        return 10.0, 60.0
 
     def _status_final(self, path):
         st = _read_status(path)
@@ -321,6 +378,8 @@ class Supervisor:
             master.signal(signal.SIGTERM)       # master publishes STOPPED: everybody finishes, the bag closes
         if self._wait_all(grace_s):
             return
+        if grace_s > 0:
+            self.unresponsive = [c.name for c in self.children if c.returncode is None]
         for c in self.children:
             c.signal(signal.SIGTERM)
         if self._wait_all(KILL_GRACE_S):

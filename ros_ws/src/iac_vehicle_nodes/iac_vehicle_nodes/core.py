@@ -103,7 +103,8 @@ class VehicleCore:
             cmd = self.cp.prev
         f_ext = self._force_at_tick(k)
         o = vehicle_outputs(t_s, self.x, self.model, cmd, env, f_ext)
-        sat = bool(self.cmd is not None and self.cmd.saturated) if not self.guided else False
+        # the flag of the command in effect at t_k: guided vehicles fly cp.prev = the result of step k-1
+        sat = bool(self.cmd is not None and self.cmd.saturated)
         return C.vehicle_state_fields(self.name, self.type, k, t_ns, self.x, o, self.model.mass_kg,
                                       command_saturated=sat)
 

@@ -107,7 +107,9 @@ class VehicleNode(Participant):
         if self.core.ground_impact is not None and not self._impact_reported:
             self._impact_reported = True
             kk, t = self.core.ground_impact
-            self.core.events.append((kk, 'error', f'{self.core.name}: ground impact at t = {t:.3f} s (step {kk})'))
+            text = f'{self.core.name}: ground impact at t = {t:.3f} s (step {kk})'
+            self.core.events.append((kk, 'error', text))
+            self.request_end(text)    # an event, not a failure: the run ends normally after step kk (issue 6)
         self._publish_events(t_ns)
 
     def _publish_events(self, t_ns):

@@ -30,10 +30,13 @@ state: the tangent stiffness of the last segment, K = -(dT/dl e e^T + T/l (I - e
 of the damper, + the drag's dependence on the end tangent), C = -(BA/l0) e e^T + the drag Jacobian of the end
 half segment: exact derivatives, checked against finite differences.
 
-Coupling limit (docs/cable.md, "Coupling"): with a light CD the macro-step exchange is stable only for
-omega_node dt <= ~2 (omega_node = sqrt(k/m); measured), so ``step`` refuses dt > ``max_macro_step_s`` with a
-ConfigError (5.8 ms at N = 20). Option ``device_mass_kg``: integrate the CD mass as a dynamic end node inside
-the sub-steps (its other forces from the CD's a0), an experimental alternative (not more robust in the moving
+Coupling (docs/cable.md, "Coupling"): ``coupling='instantaneous'`` returns the K, C above; with a light CD
+that exchange is stable only for omega_node dt <= ~2 (omega_node = sqrt(k/m); measured), so ``step`` refuses
+dt > ``max_macro_step_s`` (5.8 ms at N = 20) with a ConfigError. The default ``coupling='jacobian'`` returns the
+macro-step interface Jacobian instead (a batch of perturbed CD paths in the same vectorized sub-step loop,
+least-squares K, C over the step) and corrects the cable state at the next step for the CD's actual deviation
+(``_step_jacobian``): stable at 20 ms. Option ``device_mass_kg``: integrate the CD mass as a dynamic end node
+inside the sub-steps (its other forces from the CD's a0), an experimental alternative (not robust in the moving
 loop; not the default).
 """
 import math
@@ -114,15 +117,20 @@ class LumpedMassCable(CableModel):
 
     Options: ``substep_safety`` (fraction of the symplectic-Euler stability limit, (0, 1]),
     ``omega_ecef_radps`` (Earth rate for Coriolis if the env cannot tell), ``max_substeps`` per macro step,
-    ``drag_update`` ('macro': drag evaluated at the step start and held; 'substep'), ``device_mass_kg``
-    (None: kinematic CD node; a mass: predictive dynamic CD node), ``max_coupling_number`` (2.0; None: no check).
+    ``drag_update`` ('macro': drag evaluated at the step start and held; 'substep'), ``coupling``
+    ('jacobian' | 'instantaneous'), ``device_mass_kg`` (None: kinematic CD node; a mass: predictive dynamic CD
+    node, experimental), ``max_coupling_number`` (2.0, the 'instantaneous' limit; None: no check).
     """
 
     name = 'lumped_mass'
 
     def __init__(self, params, n_segments=20, substep_safety=0.9, omega_ecef_radps=None, max_substeps=200000,
-                 drag_update='macro', device_mass_kg=None, max_coupling_number=2.0):
+                 drag_update='macro', device_mass_kg=None, max_coupling_number=2.0, coupling='jacobian'):
         super().__init__(params)
+        if coupling not in ('jacobian', 'instantaneous'):
+            raise ConfigError(f"cable.coupling must be 'jacobian' or 'instantaneous', got {coupling!r}")
+        self.coupling = coupling
+        self._corr = None
         if max_coupling_number is not None and not (np.isfinite(max_coupling_number) and max_coupling_number > 0):
             raise ConfigError(f'cable.max_coupling_number must be a finite number > 0 or None, '
                               f'got {max_coupling_number!r}')
@@ -187,6 +195,7 @@ class LumpedMassCable(CableModel):
         k = self.n_segments - 1
         self._r = y[:3 * k].reshape(k, 3).copy()
         self._v = y[3 * k:].reshape(k, 3).copy()
+        self._corr = None
 
     def _require_state(self):
         if self._r is None:
@@ -215,6 +224,7 @@ class LumpedMassCable(CableModel):
         self._r = np.array(r, dtype=float).reshape(n - 1, 3)
         self._v = np.array(v, dtype=float).reshape(n - 1, 3)
         self._last_ends = ends
+        self._corr = None
 
     # ------------------------------------------------------------------ physics
     def _all_nodes(self, r_int, v_int, r0, v0, rn, vn):
@@ -299,8 +309,9 @@ class LumpedMassCable(CableModel):
 
     @property
     def max_macro_step_s(self):
-        """Largest macro step for a stable exchange with a light end body: max_coupling_number / omega_node."""
-        if self.max_coupling_number is None:
+        """Largest macro step for a stable exchange with a light end body: unlimited with the 'jacobian'
+        coupling; max_coupling_number / omega_node with the 'instantaneous' one."""
+        if self.max_coupling_number is None or self.coupling == 'jacobian' or self.n_segments == 1:
             return math.inf
         return self.max_coupling_number / self.omega_node_radps
 
@@ -360,7 +371,9 @@ class LumpedMassCable(CableModel):
         if n_sub > self.max_substeps:
             raise ConfigError(f'lumped_mass needs {n_sub} sub-steps for dt = {dt} s, more than max_substeps = '
                               f'{self.max_substeps}')
-        if self.max_coupling_number is not None and self.n_segments > 1 and dt > self.max_macro_step_s:
+        if self.coupling == 'jacobian' and self.n_segments > 1 and self.device_mass_kg is None:
+            return self._step_jacobian(t, dt, ends, env, n_sub)
+        if dt > self.max_macro_step_s:
             raise ConfigError(f'lumped_mass macro step dt = {dt} s exceeds the stable coupling limit '
                               f'{self.max_macro_step_s:.4g} s for n_segments = {self.n_segments} (omega_node dt <= '
                               f'max_coupling_number = {self.max_coupling_number}; see docs/cable.md): use a smaller '
@@ -438,6 +451,116 @@ class LumpedMassCable(CableModel):
         out = self._outputs_arrays(r, v, ends, dt, ten_end)
         return CableStepResult(f_ac0, np.zeros(3), f_cd0, (f_ac1 - f_ac0) / dt, (f_cd1 - f_cd0) / dt,
                                kmat, cmat, out, substeps=n_sub)
+
+    # ------------------------------------------------------------------ 'jacobian' coupling
+    JACOBIAN_EPS_M = 1e-3      # CD path perturbation of the linear response (the response is linear far beyond)
+
+    def _step_jacobian(self, t, dt, ends, env, n_sub):
+        """Macro step with the interface Jacobian (docs/cable.md, "Coupling"): the sub-step loop runs as a batch
+        of 7 CD paths, the reference path and the reference plus eps p_k(tau/dt) e_j, p_3 = s^3, p_4 = s^4
+        (the CD's deviation from its extrapolated path starts as tau^3: same position, velocity and
+        acceleration at tau = 0). The returned K, C are the least-squares fit of the CD-force response,
+        dF(tau) ~ K delta(tau) + C delta'(tau), over the step's sub-steps (the impedance the CD sees over the
+        macro step); the state responses J = dy(t+dt)/d(coefficients) correct the cable state at the next step
+        for the CD's actual deviation (matching its position and velocity at t+dt), so the cable follows the
+        CD's true path to first order instead of jumping to it."""
+        p = self.params
+        if self._corr is not None and abs(self._corr[4] - t) <= 1e-9 * max(1.0, abs(t)):
+            jac, rc_prev, vc_prev, dtp, _ = self._corr
+            dr = ends.device.r_ecef_m - rc_prev
+            dv = ends.device.v_ecef_mps - vc_prev
+            a3, a4 = 4.0 * dr - dtp * dv, dtp * dv - 3.0 * dr          # s^3, s^4 coefficients: delta, delta'
+            y = np.concatenate((self._r.ravel(), self._v.ravel())) + jac[:, :3] @ a3 + jac[:, 3:] @ a4
+            k = self.n_segments - 1
+            self._r, self._v = y[:3 * k].reshape(k, 3), y[3 * k:].reshape(k, 3)
+        self._corr = None
+        h = dt / n_sub
+        taus = h * np.arange(n_sub + 1)
+        ra, va, rc, vc = end_paths(p, ends, taus)
+        n, nb, eps = self.n_segments, 7, self.JACOBIAN_EPS_M
+        x0 = np.empty((n + 1, 6))
+        x0[0, :3], x0[0, 3:], x0[-1, :3], x0[-1, 3:] = ra[0], va[0], rc[0], vc[0]
+        x0[1:-1, :3], x0[1:-1, 3:] = self._r, self._v
+        g, rho, wind, omega = env_arrays(env, x0[:, :3], self._omega_option)
+        drag = self._drag_env(rho, wind)
+        f_ac0, f_cd0, _, _, _, _ = self._end_loads(x0, g, rho, wind, drag)
+        s = taus / dt
+        pk = np.stack((s**3, s**4))
+        pkd = np.stack((3.0 * s**2, 4.0 * s**3)) / dt
+        pc = np.empty((nb, n_sub + 1, 6))
+        pc[:] = np.hstack((rc, vc))
+        for k in range(2):
+            for j in range(3):
+                pc[1 + 3 * k + j, :, j] += eps * pk[k]
+                pc[1 + 3 * k + j, :, 3 + j] += eps * pkd[k]
+        pa = np.hstack((ra, va))
+        ext = self.m_node_kg * g[1:-1]
+        if drag is not None:            # held over the step (drag_update 'macro'), the same for the whole batch
+            q = 0.5 * self._diam * rho[1:-1] * self.l0_m
+            ext = ext + drag_forces_core(x0[1:-1, 3:] - wind[1:-1], x0[2:, :3] - x0[:-2, :3], q * p.cd_normal,
+                                         None if p.cd_tangential == 0.0 else q * (p.cd_tangential * np.pi))
+        rot = bool(np.any(omega != 0.0))
+        wx = np.array([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]], [-omega[1], omega[0], 0.0]])
+        cor_t = (-2.0 * self.m_node_kg) * wx.T
+        k_seg, c_seg, l0 = self.k_seg_Npm, self.c_seg_Nspm, self.l0_m
+        hm = h / self.m_node_kg
+        xb = np.broadcast_to(x0, (nb, n + 1, 6)).copy()
+        xi = xb[:, 1:-1]
+        f_hist = np.empty((nb, n_sub + 1, 3))
+        for i in range(n_sub + 1):
+            dx = xb[:, 1:] - xb[:, :-1]
+            d = dx[..., :3]
+            ln = np.maximum(np.sqrt(np.einsum('bij,bij->bi', d, d)), 1e-12)
+            ten = k_seg * (ln - l0) + c_seg * np.einsum('bij,bij->bi', d, dx[..., 3:]) / ln
+            np.maximum(ten, 0.0, out=ten)
+            ten *= ln > l0
+            fs = (ten / ln)[..., None] * d
+            f_hist[:, i] = fs[:, -1]
+            if i == n_sub:
+                break
+            fi = fs[:, 1:] - fs[:, :-1] + ext
+            if rot:
+                fi += xi[..., 3:] @ cor_t
+            xi[..., 3:] += hm * fi
+            xi[..., :3] += h * xi[..., 3:]
+            xb[:, 0] = pa[i + 1]
+            xb[:, -1] = pc[:, i + 1]
+        # CD-force response (the pull on the CD is -fs of the last segment; held end loads cancel)
+        dfs = -(f_hist[1:] - f_hist[0]) / eps                       # (6, n_sub+1, 3)
+        design = np.concatenate((np.stack((pk[0], pkd[0]), axis=1), np.stack((pk[1], pkd[1]), axis=1)))
+        kmat, cmat = np.empty((3, 3)), np.empty((3, 3))
+        for j in range(3):
+            sol = np.linalg.lstsq(design, np.concatenate((dfs[j], dfs[3 + j])), rcond=None)[0]
+            kmat[:, j], cmat[:, j] = sol[0], sol[1]
+        if drag is not None:     # the end half segment's drag on the CD responds instantaneously to v_cd
+            q = 0.5 * self._diam * self.drag_length_m[-1] * rho[-1]
+            e = (x0[-1, :3] - x0[-2, :3]) / max(float(np.linalg.norm(x0[-1, :3] - x0[-2, :3])), 1e-12)
+            cmat = cmat + _drag_jacobian_one(vc[0] - wind[-1], e, q * p.cd_normal, q * p.cd_tangential * np.pi)
+        x = xb[0]
+        if not (_finite(xb) and _finite(kmat) and _finite(cmat)):
+            raise StateError('lumped_mass cable state became non-finite (non-finite inputs?)')
+        yb = np.concatenate((xb[:, 1:-1, :3].reshape(nb, -1), xb[:, 1:-1, 3:].reshape(nb, -1)), axis=1)
+        self._corr = (((yb[1:] - yb[0]) / eps).T, rc[-1].copy(), vc[-1].copy(), dt, t + dt)
+        self._r, self._v = x[1:-1, :3].copy(), x[1:-1, 3:].copy()
+        f_ac1, f_cd1, _, _, _, _ = self._end_loads(x, g, rho, wind, drag)
+        self._held_env = (g, rho, wind)
+        self._last_ends = (ends, dt)
+        out = self._outputs_arrays(x[:, :3], x[:, 3:], ends, dt,
+                                   (math.sqrt(f_ac1 @ f_ac1), math.sqrt(f_cd1 @ f_cd1)))
+        return CableStepResult(f_ac0, np.zeros(3), f_cd0, (f_ac1 - f_ac0) / dt, (f_cd1 - f_cd0) / dt,
+                               kmat, cmat, out, substeps=n_sub)
+
+    def instantaneous_impedance(self, ends, env):
+        """(K, C): the exact derivatives of the CD-end force at the current cable state (what the
+        'instantaneous' coupling returns; for a perturbation that the cable has no time to answer)."""
+        _check_ends(ends)
+        self._require_state()
+        r0, v0, rn, vn = self._end_kinematics(ends)
+        x = np.hstack(self._all_nodes(self._r, self._v, r0, v0, rn, vn))
+        g, rho, wind, _ = env_arrays(env, x[:, :3], self._omega_option)
+        drag = self._drag_env(rho, wind)
+        _, _, ten, d, l, dv = self._end_loads(x, g, rho, wind, drag)
+        return self._impedance_end(ten[1], d, l, dv, x[-1, 3:], rho[-1], wind[-1], drag)
 
     def _resolve_ends(self, ends):
         if ends is None:

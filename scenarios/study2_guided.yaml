@@ -1,0 +1,62 @@
+# Study 2 with external guidance in the loop: iac_sim.guidance:MatchDescentGuidance (lock-step, deterministic)
+# flies the aircraft's pitch, throttle and spoilers to match the LV's descent so the LV-CD distance closes.
+# Otherwise identical to study2_formation.yaml (formation flight of all three vehicles, no LV-CD coupling).
+#
+# Reference trajectory (chosen here; the paper's TOSCA trajectory is not public): the LV (SpaceLiner booster,
+# 205 t) flies its unpowered subsonic descent at constant alpha = 18 deg, bank 0, sideslip 0 -- the paper's
+# reference attitudes. It starts 2.5 km above the aircraft and ~0.6 km behind it (i.e. ~0.3 km behind the CD),
+# on the same easterly track, at its equilibrium glide (lift = weight cos(gamma) at alpha 18 deg gives
+# q ~ 2.9 kPa, i.e. ~142 m/s at 12.5 km, and L/D ~ 2.8, i.e. gamma ~ -20 deg: a steep descent of ~50 m/s).
+# The aircraft flies near-horizontally at 10 km and ~140 m/s (slow flight, so its ground speed is close to
+# the LV's horizontal speed), towing the CD at its cable equilibrium. The LV sinks through the CD's altitude
+# within the run; /sensors/lv_cd_distance records the LV-CD distance every macro step.
+# Schema: scenarios/schema.md.
+name: study2_guided
+description: study 2 with the example guidance (the AC matches the LV's descent)
+macro_step_s: 0.01
+duration_s: 40.0
+environment:
+  gravity: {model: egm96, degree: 8}
+  atmosphere: {model: ussa76}
+  earth_rotation: true
+  wind_ned_mps: [0.0, 0.0, 0.0]
+vehicles:
+  lv:
+    type: lv
+    # 600 m west of the AC at 45 deg N: 600 m / ((N + h) cos(lat)) = 0.00761 deg of longitude
+    initial: {lat_deg: 45.0, lon_deg: 9.99239, alt_m: 12500.0, speed_mps: 142.0, gamma_deg: -20.0, chi_deg: 90.0}
+    command: {alpha_deg: 18.0, mu_deg: 0.0, beta_deg: 0.0}
+  ac:
+    type: ac
+    initial: {lat_deg: 45.0, lon_deg: 10.0, alt_m: 10000.0, speed_mps: 140.0, gamma_deg: 0.0, chi_deg: 90.0}
+    # trimmed for level flight incl. the cable's pull (initial acceleration along/normal to the path = 0;
+    # alpha = 8.6 deg at this slow speed, CL ~ 0.9)
+    command: {throttle: 0.5030, c_a: 1.0, theta_deg: 8.6024, psi_deg: 90.0}
+  cd:
+    type: cd
+    # alpha 1 deg: the towed cable is nearly straight (chord 299.83 m of 300 m) at 140 m/s
+    command: {alpha_deg: 1.0, mu_deg: 0.0, beta_deg: 0.0}
+cable:
+  model: modal_beam
+  link: [ac, cd]
+  init: equilibrium
+  params: {length_m: 300.0, mass_kg: 500.0}
+  options:                 # per model; the one of `model` is used (switch with --set cable.model=...)
+    # order second: geometric stiffening (a towed cable's lateral stiffness comes from its tension).
+    # joint_stiffness_Npm 1e6: the ball joint to the CD is exchanged explicitly once per macro step; stable needs
+    # k dt^2 / m_CD < ~1 (here 0.74 at dt = 10 ms, m_CD = 135 kg). The model's default 100 EA/L = 1.5e7 N/m
+    # (k dt^2/m = 11) diverges within 1 s in the distributed run; its static compliance at 6 kN is 6 mm (the cable
+    # itself stretches 4 cm).
+    modal_beam: {order: second, joint_stiffness_Npm: 1.0e6}
+    lumped_mass: {n_segments: 20}
+sensors:
+  lv_cd_distance: {type: distance, between: [lv, cd]}
+recording:
+  storage: mcap
+  topics: all
+guidance:
+  pilot:
+    plugin: iac_sim.guidance:MatchDescentGuidance
+    mode: lockstep
+    controls: [ac]
+    parameters: {trim_theta_deg: 8.6024, trim_throttle: 0.5030}
