@@ -2,17 +2,18 @@
 #
 # Reference trajectory (chosen here; the paper's TOSCA trajectory is not public): the LV (SpaceLiner booster,
 # 205 t) flies its unpowered subsonic descent at constant alpha = 18 deg, bank 0, sideslip 0 -- the paper's
-# reference attitudes. It starts 2.5 km above the aircraft and ~0.6 km behind it (i.e. ~0.3 km behind the CD),
+# reference attitudes. It starts 1.5 km above the aircraft and ~0.6 km behind it (i.e. ~0.3 km behind the CD),
 # on the same easterly track, at its equilibrium glide (lift = weight cos(gamma) at alpha 18 deg gives
-# q ~ 2.9 kPa, i.e. ~142 m/s at 12.5 km, and L/D ~ 2.8, i.e. gamma ~ -20 deg: a steep descent of ~50 m/s).
+# q ~ 2.9 kPa, i.e. ~131 m/s at 11.5 km, and L/D ~ 2.8, i.e. gamma ~ -20 deg: a steep descent of ~45 m/s).
 # The aircraft flies near-horizontally at 10 km and ~140 m/s (slow flight, so its ground speed is close to
-# the LV's horizontal speed), towing the CD at its cable equilibrium. The LV sinks through the CD's altitude
-# within the run; /sensors/lv_cd_distance records the LV-CD distance every macro step.
+# the LV's horizontal speed), towing the CD at its cable equilibrium. The LV comes down to the CD's altitude
+# towards the end of the 30 s run (the LV falls behind horizontally: ~123 vs 140 m/s); /sensors/lv_cd_distance
+# records the LV-CD distance every macro step.
 # Schema: scenarios/schema.md.
 name: study2_formation
 description: LV steep subsonic descent (alpha 18 deg, bank 0) above and behind the AC towing the CD (seed paper, study 2)
 macro_step_s: 0.01
-duration_s: 40.0
+duration_s: 30.0
 environment:
   gravity: {model: egm96, degree: 8}
   atmosphere: {model: ussa76}
@@ -22,7 +23,7 @@ vehicles:
   lv:
     type: lv
     # 600 m west of the AC at 45 deg N: 600 m / ((N + h) cos(lat)) = 0.00761 deg of longitude
-    initial: {lat_deg: 45.0, lon_deg: 9.99239, alt_m: 12500.0, speed_mps: 142.0, gamma_deg: -20.0, chi_deg: 90.0}
+    initial: {lat_deg: 45.0, lon_deg: 9.99239, alt_m: 11500.0, speed_mps: 131.0, gamma_deg: -20.0, chi_deg: 90.0}
     command: {alpha_deg: 18.0, mu_deg: 0.0, beta_deg: 0.0}
   ac:
     type: ac

@@ -148,10 +148,14 @@ def main(argv=None):
         except OSError:
             pass
     env, params, eq, ac_at, r_cd0, v_cd0 = _setup()
+    import timeit
+    a = np.ones((21, 3))
+    op_us = min(timeit.repeat(lambda: a[1:] - a[:-1], number=20000, repeat=5)) / 20000 * 1e6
     out = {}
     print(f'cable bench: macro step {args.dt} s, {args.sim_seconds} s simulated per point, towed at 12 km, '
           f'{V} m/s (equilibrium: CD {eq.device_behind_m:.1f} m behind, {eq.device_below_m:.1f} m below, '
-          f'T_ac {eq.tension_aircraft_N:.0f} N)')
+          f'T_ac {eq.tension_aircraft_N:.0f} N); machine: a small numpy op {op_us:.2f} us, load '
+          f'{os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"):.1f}')
     for model, (option, default, values) in DEFAULTS.items():
         try:
             make_cable(model, params)
@@ -174,7 +178,8 @@ def main(argv=None):
                   f'  T_ac {r["tension_aircraft_N"]:.0f} N')
         d = scaling[str(default)]
         out[model] = dict(d, resolution={option: default}, scaling=scaling, goal_real_time_factor=50.0,
-                          meets_goal=bool(d.get('real_time_factor', 0.0) >= 50.0))
+                          meets_goal=bool(d.get('real_time_factor', 0.0) >= 50.0), numpy_op_us=op_us,
+                          load_average=os.getloadavg()[0] if hasattr(os, 'getloadavg') else None)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(out, indent=2))

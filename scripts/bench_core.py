@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Micro-benchmark of the physics core's per-step hot paths (microseconds per call).
 
-Prints, for each hot path of the distributed runtime's macro step, the best (minimum over repeats) and the
-median time per call; the minimum is the robust figure on a loaded machine. ``--json FILE`` also writes the
-numbers as {name: {"min_us": .., "median_us": ..}}.
+Prints, for each hot path of the distributed runtime's macro step, the best (minimum over rounds) and the
+median time per call, by default in process CPU time (``--clock wall`` for wall time); the minimum is the robust
+figure on a loaded machine. ``--baseline DIR`` times another copy of the package (e.g. an older revision) in turns
+with the current one and prints the speed-up. ``--json FILE`` also writes the
+numbers as {name: {"min_us": .., "median_us": .., ["baseline_min_us": .., ...]}}.
 
     .venv/bin/python scripts/bench_core.py [--json FILE] [--repeat 15] [--budget 0.02] [--only TEXT]
 
@@ -33,6 +35,9 @@ import numpy as np  # noqa: E402
 DT_S = 0.02
 
 
+_CLOCK = time.process_time      # CPU time of this process: robust to other processes on a loaded machine (--clock)
+
+
 def _batch(fn, budget_s):
     fn()
     t0 = time.perf_counter()
@@ -47,10 +52,10 @@ def timeit(fns, repeat, budget_s):
     per = [[] for _ in fns]
     for _ in range(repeat):
         for k, (fn, n) in enumerate(zip(fns, ns)):
-            t0 = time.perf_counter()
+            t0 = _CLOCK()
             for _ in range(n):
                 fn()
-            per[k].append((time.perf_counter() - t0) / n)
+            per[k].append((_CLOCK() - t0) / n)
     return [(min(p), statistics.median(p)) for p in per]
 
 
@@ -161,7 +166,11 @@ def main(argv=None):
     ap.add_argument('--baseline', metavar='DIR', help='another copy of the iac_core package directory (e.g. '
                     '"git archive <rev> ros_ws/src/iac_core/iac_core | tar -x -C /tmp/base"), timed in turns '
                     'with the current one')
+    ap.add_argument('--clock', choices=('cpu', 'wall'), default='cpu',
+                    help='cpu: process CPU time (default; not inflated by other processes), wall: perf_counter')
     args = ap.parse_args(argv)
+    global _CLOCK
+    _CLOCK = time.process_time if args.clock == 'cpu' else time.perf_counter
     cur = cases(load_package())
     base = dict(cases(load_package('iac_core_baseline', args.baseline))) if args.baseline else {}
     res = {}

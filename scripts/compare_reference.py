@@ -11,8 +11,9 @@ picks another mode, e.g. ``single`` against ``processes`` as a determinism check
 reports per vehicle the position and velocity differences |r_dist - r_ref|, |v_dist - v_ref| over time and the
 cable tension differences at both ends (max, final, RMS), with a plot (``comparison.png``).
 
-``--sweep`` repeats this over macro steps (default 5, 10, 20, 50 ms), prints the table of max errors per step
-and the coupling error's observed order (pairwise ln(e2/e1)/ln(h2/h1) and the least-squares slope), and writes
+The scenario is frozen once (overrides applied, validated) into ``<out>/scenario.yaml`` and every run uses that
+file. ``--sweep`` repeats this over macro steps (default 5, 10, 20, 50 ms), prints the table of max errors per
+step (over all vehicles and per vehicle) and the coupling error's observed order (pairwise ln(e2/e1)/ln(h2/h1) and the least-squares slope), and writes
 ``sweep.png`` and ``sweep.json``. Results go into docs/verification.md (filled in by hand).
 
 Output (``--out``, default build/compare/<scenario>): ``<tag>/<reference mode>`` and ``<tag>/<mode>`` run
@@ -171,6 +172,12 @@ def _main(a, ap):
     stem = Path(a.scenario).stem
     out = Path(a.out or ROOT / 'build' / 'compare' / stem)
     out.mkdir(parents=True, exist_ok=True)
+    # Freeze the scenario (overrides applied, validated) once: both runs of every macro step use the same file,
+    # even if scenarios/ changes while the comparison runs.
+    from iac_sim.scenario import load_scenario
+    frozen = out / 'scenario.yaml'
+    frozen.write_text(load_scenario(a.scenario, list(a.set)).to_yaml())
+    scenario_arg, sets = frozen, ()
     if a.sweep:
         try:
             steps_ms = [float(x) for x in a.steps_ms.split(',') if x.strip()]
@@ -188,9 +195,9 @@ def _main(a, ap):
         d = out / tag
         if a.reference_mode == a.mode:
             ap.error(f'--reference-mode and --mode are both {a.mode}')
-        ref = run_sim(a.scenario, d / a.reference_mode, a.reference_mode, h, a.duration, a.set,
+        ref = run_sim(scenario_arg, d / a.reference_mode, a.reference_mode, h, a.duration, sets,
                       None if a.reference_mode == 'monolithic' else a.domain_id, a.timeout)
-        dist = run_sim(a.scenario, d / a.mode, a.mode, h, a.duration, a.set, a.domain_id, a.timeout)
+        dist = run_sim(scenario_arg, d / a.mode, a.mode, h, a.duration, sets, a.domain_id, a.timeout)
         cmp = compare_runs(ref, dist, out, tag if a.sweep else '')
         if h is None:
             try:
@@ -213,6 +220,18 @@ def _main(a, ap):
             t = r['max_tension_error_N']
             print(f'{r["macro_step_s"] * 1e3:7.3g} ms  {r["max_position_error_m"]:12.4e}   '
                   f'{r["max_velocity_error_mps"]:12.4e}   {t if t is None else format(t, "12.4e")}')
+        names = list(rows[0]['vehicles'])
+        result['observed_order_per_vehicle'] = {
+            n: observed_order(h, [r['vehicles'][n]['position_m']['max'] or float('nan') for r in rows])
+            for n in names if all(n in r['vehicles'] for r in rows)}
+        print('\nmax |dr| [m] per vehicle: ' + '  '.join(f'{n:>11s}' for n in names))
+        for r in rows:
+            print(f'{r["macro_step_s"] * 1e3:7.3g} ms               '
+                  + '  '.join(f'{r["vehicles"][n]["position_m"]["max"]:11.4e}' for n in names))
+        for n, o in result['observed_order_per_vehicle'].items():
+            pw = ', '.join('-' if p is None else f'{p:.2f}' for p in o['pairwise'])
+            fit = '-' if o['fit'] is None else f'{o["fit"]:.2f}'
+            print(f'observed order of the {n} position error: pairwise [{pw}], least-squares slope {fit}')
         for k, o in result['observed_order'].items():
             pw = ', '.join('-' if p is None else f'{p:.2f}' for p in o['pairwise'])
             fit = '-' if o['fit'] is None else f'{o["fit"]:.2f}'

@@ -237,8 +237,9 @@ def main(argv=None):
         if res['exit_code'] != 0:
             print(f'run_sim: {res["state"]}: {res["message"]}', file=sys.stderr)
         else:
+            early = f'; {res["message"]}' if 'ended early' in (res.get('message') or '') else ''
             print(f'run_sim: done: {steps} steps, {wall:.2f} s wall, real-time factor '
-                  f'{summary["real_time_factor"] or 0:.2f}; {out / "summary.json"}', file=sys.stderr)
+                  f'{summary["real_time_factor"] or 0:.2f}; {out / "summary.json"}{early}', file=sys.stderr)
         return res['exit_code']
     except RunError as exc:
         print(f'run_sim: error: {exc}', file=sys.stderr)

@@ -182,3 +182,15 @@ def test_guidance_node_in_the_loop_closes_the_distance(tmp_path):
     bag = read_bag(tmp_path / 'g' / 'bag')[0]
     for topic in ('/ac/command', '/ac/state', '/sensors/lv_cd_distance'):
         assert all(payload_equal(x, y) for x, (_, y) in zip(emu[topic], bag[topic])), topic
+
+
+def test_free_running_guidance_joins_without_being_awaited(tmp_path):
+    """mode: free -- the guidance is not a lock-step participant (the clock master does not wait for it); the AC
+    flies the latest command received. The run completes and the commands are recorded."""
+    s = run_sim(tmp_path, '--scenario', 'study2_guided', '--mode', 'single', '--duration', DURATION_S,
+                '--set', RIGID, '--set', 'guidance.pilot.mode=free')
+    assert s['state'] == 'done'
+    status = json.loads((tmp_path / 'status.json').read_text())
+    assert 'pilot' not in status['participants']
+    cmds = decode(tmp_path / 'bag', '/ac/command')
+    assert cmds and {c.source for c in cmds} == {'pilot'}

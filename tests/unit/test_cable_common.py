@@ -181,3 +181,10 @@ def test_towed_equilibrium_bad_input():
         towed_equilibrium(float('nan'), 0.3, 5000.0, 1000.0, params)
     with pytest.raises(ConfigError, match='n'):
         towed_equilibrium(260.0, 0.3, 5000.0, 1000.0, params, n=1)
+
+
+@pytest.mark.parametrize('kw', [{'coupling': 'psychic'}, {'jacobian_every': 0}, {'drag_update': 'never'},
+                                {'substep_safety': 1.5}, {'max_coupling_number': -1.0}, {'device_mass_kg': 0.0}])
+def test_bad_lumped_options(kw):
+    with pytest.raises(ConfigError):
+        LumpedMassCable(CableParams(), 10, **kw)

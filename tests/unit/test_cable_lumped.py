@@ -249,7 +249,7 @@ def test_instantaneous_coupling_refuses_unstable_macro_steps():
         cab.step(0.0, 1.01 * dt, ends, flat_env())
 
 
-def test_jacobian_coupling_at_20ms_matches_1ms_reference():
+def test_jacobian_coupling_at_20ms_matches_small_step_reference():
     """Towed at 260 m/s (AC moving, CD a 135 kg body with quadratic drag, no test damper), N = 20: the run at
     20 ms macro steps ('jacobian' coupling) follows the 2 ms reference ('instantaneous' coupling, omega_node
     dt = 0.7): CD position within 0.05 m and the mean AC-end tension within 0.5 % over 4 s. The effective axial

@@ -188,3 +188,24 @@ def test_cores_are_deterministic_and_the_lockstep_flow_closes():
     b = emulate('study2_formation', 5, ['cable.model=rigid'])
     assert a.keys() == b.keys() and all(a[t] == b[t] for t in a)
     assert len(a['/lv/state']) == 6 and len(a['/cable/force']) == 6 and len(a['/sensors/lv_cd_distance']) == 6
+
+
+def test_prescribed_vehicle_moves_at_constant_velocity(tmp_path):
+    """Verification vehicle: r(t) = r0 + v0 t exactly in ECEF (flat Earth scenario), published every step."""
+    import yaml
+    from lockstep_emulation import emulate
+    raw = {'macro_step_s': 0.01, 'duration_s': 0.1,
+           'environment': {'gravity': {'model': 'uniform'}, 'atmosphere': {'model': 'constant'},
+                           'flat_earth': {'lat_deg': 45.0, 'lon_deg': 10.0, 'alt_m': 0.0}},
+           'vehicles': {'p': {'type': 'prescribed', 'initial': {'lat_deg': 45.0, 'lon_deg': 10.0, 'alt_m': 1000.0,
+                                                                'speed_mps': 100.0, 'gamma_deg': 10.0,
+                                                                'chi_deg': 30.0}}}}
+    f = tmp_path / 'p.yaml'
+    f.write_text(yaml.safe_dump(raw))
+    out = emulate(str(f))
+    x0 = initial_state(load_scenario(str(f)).vehicle('p').initial)
+    for k, b in enumerate(out['/p/state']):
+        m = TS.deserialize_cdr(b, 'iac_interfaces/msg/VehicleState')
+        v = C.StateView(m)
+        assert np.array_equal(v.x[3:], x0[3:]) and np.allclose(v.x[:3], x0[:3] + x0[3:] * k * 0.01, rtol=0, atol=1e-9)
+        assert m.vehicle_type == 'prescribed' and m.airspeed == pytest.approx(100.0, abs=1e-9)

@@ -124,6 +124,8 @@ class SphericalHarmonics:
         mask = n > m
         self._a = np.where(mask, a_nm, 0.0)
         self._b = np.where(mask & (n >= m + 2), b_nm, 0.0)
+        self._a_rows = [self._a[k, :k, None] for k in range(big + 1)]     # (k, 1) factor columns of degree k
+        self._b_rows = [self._b[k, :k, None] for k in range(big + 1)]
         mm = np.arange(big + 1, dtype=float)
         with np.errstate(divide='ignore', invalid='ignore'):
             s_m = np.sqrt((2 * mm + 1) / (2 * mm))
@@ -173,11 +175,10 @@ class SphericalHarmonics:
         # Q_nm = Q_mm T_nm: the column recursion acts on the real factor T (T_mm = 1), points on the last axis
         t = np.zeros((big + 1, big + 1, npts))
         t[self._diag0, self._diag0] = 1.0
-        za_a = self._a[:, :, None] * za
-        rho2_b = self._b[:, :, None] * rho2
-        t[1, 0] = za_a[1, 0] * t[0, 0]          # columns m = 0..k-1 at degree k: T_km = A za T_k-1,m - B rho2 T_k-2,m
+        a_rows, b_rows = self._a_rows, self._b_rows
+        t[1, 0] = a_rows[1][0] * za * t[0, 0]   # columns m = 0..k-1 at degree k: T_km = A za T_k-1,m - B rho2 T_k-2,m
         for k in range(2, big + 1):
-            t[k, :k] = za_a[k, :k] * t[k - 1, :k] - rho2_b[k, :k] * t[k - 2, :k]
+            t[k, :k] = a_rows[k] * za * t[k - 1, :k] - b_rows[k] * rho2 * t[k - 2, :k]
         # sectorals Q_mm = prod_{j <= m} (s_j (xa + i ya)) Q_00 as (Re, Im) = (Vbar_mm, Wbar_mm)
         q00 = a / np.sqrt(r2)
         qmm = np.empty((big + 1, 2, npts))

@@ -142,6 +142,7 @@ class ClockMaster(Agent):
         self._publish_status()
         self.t_first_tick = time.monotonic()
         self.cpu_first_tick = time.process_time()
+        self.thread_first_tick = time.thread_time()
         self._tick(0)
 
     # -- stepping ---------------------------------------------------------------------------------------
@@ -174,7 +175,8 @@ class ClockMaster(Agent):
             if self.k >= self.last_step:
                 self.wall_s = time.monotonic() - self.t_first_tick
                 self.stats = {'steps': self.k + 1, 'wall_s': self.wall_s,
-                              'cpu_s': time.process_time() - self.cpu_first_tick}
+                              'cpu_s': time.process_time() - self.cpu_first_tick,
+                              'cpu_main_thread_s': time.thread_time() - self.thread_first_tick}
                 self._end(RunStatus.DONE, f'completed {self.k + 1} steps' + (
                     f'; ended early: {self.end_reason}' if self.end_reason else ''))
             else:

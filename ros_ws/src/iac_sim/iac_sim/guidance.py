@@ -135,7 +135,9 @@ def load_law(plugin, controls, parameters, vehicles):
         cls = getattr(importlib.import_module(mod_name), cls_name)
     except (ImportError, AttributeError) as e:
         raise ConfigError(f'guidance plugin {plugin!r} cannot be loaded: {e}') from None
-    if not (isinstance(cls, type) and issubclass(cls, GuidanceLaw)):
+    # run as ``python -m iac_sim.guidance`` this module is __main__: accept the base class of the importable module too
+    base = importlib.import_module('iac_sim.guidance').GuidanceLaw
+    if not (isinstance(cls, type) and issubclass(cls, (GuidanceLaw, base))):
         raise ConfigError(f'guidance plugin {plugin!r} is not a GuidanceLaw subclass')
     return cls(controls, parameters, vehicles)
 
@@ -213,8 +215,8 @@ def _free_agent_class():
                 self._raw_subscription(T.state_topic(v), VehicleState, lambda b, v=v: self._on_state(v, b),
                                        T.QOS_STEP)
             self._raw_subscription(T.STATUS, RunStatus, self._on_status, T.QOS_LATCHED)
-            self.pubs = {v: self.node.create_publisher(VehicleCommand, T.command_topic(v), T.QOS_STEP)
-                         for v in self.spec.controls}
+            self.pubs = {v: self._publisher(VehicleCommand, T.command_topic(v), T.QOS_STEP)
+                         for v in self.spec.controls}   # framework publisher: in-process delivery in single mode
 
         def _on_status(self, buf):
             m = deserialize_message(buf, RunStatus)

@@ -506,6 +506,7 @@ class Participant(Agent):
         if self._t_first_tick is None:
             self._t_first_tick = time.perf_counter()
             self._cpu_first_tick = time.process_time()
+            self._thread_first_tick = time.thread_time()
         self._current = (k, t_ns)
         self._guard(self.on_tick, k, t_ns)
         self._try_step()
@@ -553,7 +554,8 @@ class Participant(Agent):
                 self._ack_pub.publish(StepAck(stamp=time_msg(t), step=k, participant=self.name))
         if self.is_last_step(k):
             self.stats = {'steps': k + 1, 'wall_s': time.perf_counter() - self._t_first_tick,
-                          'cpu_s': time.process_time() - self._cpu_first_tick}
+                          'cpu_s': time.process_time() - self._cpu_first_tick,
+                          'cpu_main_thread_s': time.thread_time() - self._thread_first_tick}
 
     def _guard(self, fn, k, *args):
         try:
@@ -757,10 +759,11 @@ def participant_main(factory, argv=None):
     prof = None
     if prof_dir:
         import cProfile
-        prof = cProfile.Profile(time.process_time)
-        prof.enable()
+        prof = cProfile.Profile(time.thread_time)   # the main thread's CPU, after imports and construction
     try:
         agent = factory()
+        if prof is not None:
+            prof.enable()
         return run_agents([agent])
     except Exception as exc:  # one line on stderr, non-zero exit: run_sim names the node
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__

@@ -31,7 +31,8 @@ from .recorder import topic_entry
 STOP_GRACE_S = 5.0      # time the children get to finish cleanly after the master ended / was told to stop
 KILL_GRACE_S = 3.0      # after SIGTERM, before SIGKILL
 MASTER_REACT_S = 1.0    # after a child failed, time the master gets to publish FAILED itself
-MASTER_SLACK_S = 2.0    # the master's status file must change within its step (start-up) timeout + this
+MASTER_SLACK_S = 2.0    # while running, the master's status file must change within its step timeout + this
+MASTER_STARTUP_SLACK_S = 30.0   # before: its start-up timeout (counted from its own start, after imports) + this
 
 
 def software_version():
@@ -289,7 +290,7 @@ class Supervisor:
                 if mtime != last_mtime:
                     t_watch, last_mtime = now, mtime
                 running = bool(status) and status.get('state') == 'running'
-                limit = (step_to if running else start_to) + MASTER_SLACK_S
+                limit = step_to + MASTER_SLACK_S if running else start_to + MASTER_STARTUP_SLACK_S
                 if (running or mtime is None) and now - t_watch > limit:
                     failure = (f'{master.name} stopped responding: no status update for {now - t_watch:.1f} s '
                                f'(hung)')

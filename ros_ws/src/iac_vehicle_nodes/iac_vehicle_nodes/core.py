@@ -21,7 +21,7 @@ import numpy as np
 
 from iac_core.dynamics import step as dyn_step
 from iac_core.dynamics import vehicle_outputs
-from iac_core.errors import StateError
+from iac_core.errors import IacError, StateError
 from iac_sim import conversions as C
 
 GROUND_ALT_M = 0.0
@@ -129,7 +129,13 @@ class VehicleCore:
         self.prev_force = f_ext
         if last:
             return
-        x_new = dyn_step(t_s, self.dt_s, self.x, self.model, self.cmd.command, env, f_ext)
+        try:
+            x_new = dyn_step(t_s, self.dt_s, self.x, self.model, self.cmd.command, env, f_ext)
+        except StateError:
+            raise                              # already names the vehicle and the time
+        except IacError as e:                  # e.g. an RK stage left the linearized environment (inf position)
+            raise StateError(f'vehicle {self.name}: state became invalid while integrating from t = {t_s:.6g} s '
+                             f'(step {k}): {type(e).__name__}: {e}') from None
         if not np.all(np.isfinite(x_new)):     # dynamics.step raises first; belt and braces
             raise StateError(f'vehicle {self.name}: state became non-finite at t = {t_s + self.dt_s:.6g} s')
         self.x = x_new

@@ -46,7 +46,8 @@ class RigidCable(CableModel):
             if not (isinstance(v, (int, float, np.floating, np.integer)) and np.isfinite(v) and v > 0):
                 raise ConfigError(f'cable.{name} must be a finite number > 0, got {v!r}')
         if not (np.isfinite(constraint_damping_ratio) and constraint_damping_ratio >= 0):
-            raise ConfigError(f'cable.constraint_damping_ratio must be finite and >= 0, got {constraint_damping_ratio!r}')
+            raise ConfigError('cable.constraint_damping_ratio must be finite and >= 0, '
+                              f'got {constraint_damping_ratio!r}')
         if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 2:
             raise ConfigError(f'cable.n_points must be an integer >= 2, got {n_points!r}')
         self.device_mass_kg = float(device_mass_kg)
