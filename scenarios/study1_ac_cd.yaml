@@ -25,9 +25,12 @@ vehicles:
     # no initial state: the cable places the CD at its towed equilibrium behind and below the AC
     # alpha 0.5 deg: lift ~ weight, the towed cable is nearly straight (chord 299.94 m of 300 m)
     command: {alpha_deg: 0.5, mu_deg: 0.0, beta_deg: 0.0}
+    # small steps: the floating-frame beam is a small-deflection model clamped at the initial chord angle; the
+    # first version's +1.5 deg / 15 deg steps pushed its tip 60-100 m off the frame axis and the run diverged
+    # after ~75 s (measured). +0.5 deg of alpha moves the CD's equilibrium ~15 m.
     schedule:
-      - {t_s: 10.0, alpha_deg: 2.0}
-      - {t_s: 50.0, alpha_deg: 3.0, mu_deg: 15.0}
+      - {t_s: 10.0, alpha_deg: 1.0}
+      - {t_s: 50.0, alpha_deg: 1.5, mu_deg: 5.0}
 cable:
   model: modal_beam
   link: [ac, cd]

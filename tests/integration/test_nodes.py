@@ -194,3 +194,25 @@ def test_free_running_guidance_joins_without_being_awaited(tmp_path):
     assert 'pilot' not in status['participants']
     cmds = decode(tmp_path / 'bag', '/ac/command')
     assert cmds and {c.source for c in cmds} == {'pilot'}
+
+
+def test_ground_impact_ends_the_run_normally_and_is_recorded(tmp_path):
+    """A prescribed vehicle diving at 100 m/s from 50 m (flat Earth) crosses the ground between t = 0.50 s and
+    0.51 s (50 m / (100 sin 90 deg) = 0.5 s; the check is at the end of each 10 ms step): the run ends DONE at
+    the step after the crossing, with the reason, and the event is on /p/status."""
+    raw = {'macro_step_s': 0.01, 'duration_s': 2.0,
+           'environment': {'gravity': {'model': 'uniform'}, 'atmosphere': {'model': 'constant'},
+                           'flat_earth': {'lat_deg': 45.0, 'lon_deg': 10.0, 'alt_m': 0.0}},
+           'vehicles': {'p': {'type': 'prescribed', 'initial': {'lat_deg': 45.0, 'lon_deg': 10.0, 'alt_m': 50.0,
+                                                                'speed_mps': 100.0, 'gamma_deg': -90.0,
+                                                                'chi_deg': 0.0}}}}
+    f = tmp_path / 'dive.yaml'
+    f.write_text(yaml.safe_dump(raw))
+    s = run_sim(tmp_path / 'run', '--scenario', f, '--mode', 'single')
+    assert s['state'] == 'done' and s['exit_status'] == 0
+    states = decode(tmp_path / 'run' / 'bag', '/p/state')
+    assert states[-1].alt < 0.0 <= states[-2].alt
+    assert 0.5 <= states[-1].header.stamp.sec + states[-1].header.stamp.nanosec * 1e-9 <= 0.52
+    ev = decode(tmp_path / 'run' / 'bag', '/p/status')
+    assert ev and 'ground impact' in ev[0].status[0].message
+    assert 'ground impact' in s['message']

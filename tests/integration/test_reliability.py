@@ -13,14 +13,11 @@ Each run uses its own ROS_DOMAIN_ID (derived from the one tests/conftest.py chos
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 
-from reliability_tools import DT_NS, STEP_TIMEOUT_S, STOP_GRACE_S, Run, bag_steps, domain, left_over
+from reliability_tools import STEP_TIMEOUT_S, STOP_GRACE_S, Run, bag_steps, domain, left_over
 
 # The fault is injected once this many steps are complete (mid-run: the run is 500 steps long).
 FAULT_AFTER_STEPS = 15

@@ -130,7 +130,10 @@ def runs(request, tmp_path_factory):
             for n in NEEDS.get(item.originalname, []):
                 if n not in wanted:
                     wanted.append(n)
-    # the slow ones first (the study-2 signal runs, the start-up timeout), the short lv-only runs fill in
+    # the two study-2 runs do not start together with the start-up-timeout case (whose other nodes must register
+    # within the timeout): the short lv-only runs go in between
+    order = ['sigint', 'bad_commands', 'non_finite', 'sigterm', 'ground', 'iso_alone', 'iso_pair', 'never_up']
+    wanted.sort(key=order.index)
     with ThreadPoolExecutor(N_PARALLEL) as pool:
         futs = {n: pool.submit(_execute, n, tmp_path_factory.mktemp(n)) for n in wanted}
         out = {}

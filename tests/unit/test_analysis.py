@@ -281,13 +281,29 @@ def _run_analyze(path, tmp_path):
                           capture_output=True, text=True, timeout=60)
 
 
+def _analyze_main():
+    """scripts/analyze_bag.py's main() in this process (the same code path as the CLI, without an interpreter
+    start per case)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('analyze_bag_script', ANALYZE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.main
+
+
+def _run_analyze_inproc(path, tmp_path, capsys):
+    rc = _analyze_main()([str(path), '--out', str(tmp_path / 'o'), '--no-figures'])
+    cap = capsys.readouterr()
+    return rc, cap.err
+
+
 def test_missing_bag_is_one_line_exit_2(tmp_path):
     r = _run_analyze(tmp_path / 'nope', tmp_path)
     assert r.returncode == 2
     assert r.stderr.count('\n') == 1 and 'no such bag' in r.stderr
 
 
-def test_corrupt_bags_are_one_line_exit_2(synth, tmp_path):
+def test_corrupt_bags_are_one_line_exit_2(synth, tmp_path, capsys):
     p, _, _ = synth
     import shutil
     cases = {}
@@ -308,23 +324,23 @@ def test_corrupt_bags_are_one_line_exit_2(synth, tmp_path):
     b3.mkdir()
     cases['empty'] = b3
     for name, b in cases.items():
-        r = _run_analyze(b, tmp_path)
-        assert r.returncode == 2, (name, r.stdout, r.stderr)
-        assert r.stderr.count('\n') == 1 and r.stderr.startswith('analyze_bag: error:'), (name, r.stderr)
-        assert str(b) in r.stderr
+        rc, err = _run_analyze_inproc(b, tmp_path, capsys)
+        assert rc == 2, (name, err)
+        assert err.count('\n') == 1 and err.startswith('analyze_bag: error:'), (name, err)
+        assert str(b) in err
         with pytest.raises(BagError):
             read_bag(b)
 
 
-def test_bag_without_vehicle_states_is_rejected(tmp_path):
+def test_bag_without_vehicle_states_is_rejected(tmp_path, capsys):
     from rosbags.rosbag2 import Writer
     ts = interface_typestore()
     with Writer(tmp_path / 'b', version=9) as w:
         c = w.add_connection('/sim/scenario', 'std_msgs/msg/String', typestore=ts)
         w.write(c, 0, ts.serialize_cdr(make_message(ts, 'std_msgs/msg/String', data=yaml.safe_dump({'name': 'x'})),
                                        'std_msgs/msg/String'))
-    r = _run_analyze(tmp_path / 'b', tmp_path)
-    assert r.returncode == 2 and 'no /<vehicle>/state topic' in r.stderr
+    rc, err = _run_analyze_inproc(tmp_path / 'b', tmp_path, capsys)
+    assert rc == 2 and 'no /<vehicle>/state topic' in err
 
 
 def test_run_output_directory_resolves_to_its_bag(synth, tmp_path):

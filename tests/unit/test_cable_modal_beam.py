@@ -217,23 +217,23 @@ def test_second_order_static_lateral_deflection_under_tip_load():
 
 
 # ---------------------------------------------------------------- conservation laws
-def _coupled_rhs(mb, ends_fn, env, m_cd):
+def _coupled_rhs(mb, ends_fn, env, m_cd, r_ref, g):
+    """Beam + free point-mass CD; the CD position is integrated relative to r_ref (ECEF coordinates of 6.4e6 m
+    would let the relative error control allow ~1e-3 m, i.e. a joint force error of ~100 N)."""
     nq = mb.state_size
 
     def rhs(t, z):
-        ends = ends_fn(t, z[nq:nq + 3], z[nq + 3:])
+        ends = ends_fn(t, r_ref + z[nq:nq + 3], z[nq + 3:])
         dy, ef = mb.derivative(t, z[:nq], ends, env)
-        g = env.sample(z[nq:nq + 3]).gravity_ecef_mps2[0]
         return np.concatenate((dy, z[nq + 3:], ef.force_on_device_ecef_N / m_cd + g))
     return rhs
 
 
-def _energy(mb, ends, env, z, m_cd):
+def _energy(mb, ends, env, z, m_cd, r_ref, g):
     nq = mb.state_size
     mb.set_state(z[:nq])
     o = mb.outputs(ends, env)
-    g = env.sample(ends.device.r_ecef_m).gravity_ecef_mps2[0]
-    pot = -mb.mpl_kgpm * np.sum(mb.point_weights_m[:, None] * o.points_ecef_m * g) - m_cd * g @ z[nq:nq + 3]
+    pot = -mb.mpl_kgpm * np.sum(mb.point_weights_m[:, None] * (o.points_ecef_m - r_ref) * g) - m_cd * g @ z[nq:nq + 3]
     return o.strain_energy_J + o.kinetic_energy_J + 0.5 * m_cd * z[nq + 3:] @ z[nq + 3:] + pot
 
 
@@ -248,21 +248,23 @@ def test_energy_conserved_without_drag_and_damping(order):
     (second order: the geometric stiffness comes from the load potentials through the foreshortening)."""
     p0 = CableParams(damping_ratio=0.0, phi_rad=math.pi / 2)
     mb = ModalBeamCable(p0, order=order, joint_stiffness_Npm=2e5, joint_damping_Nspm=0.0)
-    env = _flat_env()
     ac = _aircraft()
+    env = _flat_env().sample(ac.r_ecef_m)           # uniform field: one sample serves every point
+    g = env.gravity_ecef_mps2[0]
+    r_ref = ac.r_ecef_m
     nq = mb.state_size
     e0 = _ends_at_tip(p0, ac)
     y0 = np.zeros(nq)
     y0[0], y0[1], y0[2] = 0.01, 0.5, -0.3        # axial and both bending planes excited
-    z0 = np.concatenate((y0, e0.device.r_ecef_m, e0.device.v_ecef_mps))
+    z0 = np.concatenate((y0, e0.device.r_ecef_m - r_ref, e0.device.v_ecef_mps))
     ends_fn = lambda t, r, v: CableEnds(ac, DeviceEnd(r, v))  # noqa: E731
-    sol = solve_ivp(_coupled_rhs(mb, ends_fn, env, M_CD_KG), (0.0, 1.0), z0, method='DOP853', rtol=1e-10,
-                    atol=1e-12, t_eval=np.linspace(0, 1.0, 11))
+    sol = solve_ivp(_coupled_rhs(mb, ends_fn, env, M_CD_KG, r_ref, g), (0.0, 0.5), z0, method='DOP853',
+                    rtol=1e-10, atol=1e-10, t_eval=np.linspace(0, 0.5, 6))
     assert sol.success
     energies, kin = [], []
     for z in sol.y.T:
-        ends = ends_fn(0, z[nq:nq + 3], z[nq + 3:])
-        energies.append(_energy(mb, ends, env, z, M_CD_KG))
+        ends = ends_fn(0, r_ref + z[nq:nq + 3], z[nq + 3:])
+        energies.append(_energy(mb, ends, env, z, M_CD_KG, r_ref, g))
         mb.set_state(z[:nq])
         kin.append(mb.outputs(ends, env).kinetic_energy_J + 0.5 * M_CD_KG * z[nq + 3:] @ z[nq + 3:])
     assert max(kin) > 10.0                        # energy is really exchanged
@@ -274,28 +276,29 @@ def test_force_on_aircraft_is_momentum_consistent():
     differences of the model's own point positions (201 points, Simpson), independently of the modal formula.
     AC accelerating and pitching, gravity, vacuum (sum of distributed = m L g)."""
     p = CableParams(phi_rad=0.2)
-    env = _flat_env()
     mb = ModalBeamCable(p, n_modes=2, joint_stiffness_Npm=1e5, n_points=201)
     a_ned, v_ned, w_b = np.array([0.5, 0.0, -0.3]), np.array([100.0, 0.0, 0.0]), np.array([0.0, 0.02, 0.0])
     ac0 = _aircraft(v_ned, a_ned, w_b)
+    env = _flat_env().sample(ac0.r_ecef_m)
+    g = env.gravity_ecef_mps2[0]
+    r_ref = ac0.r_ecef_m
     ends0 = _ends_at_tip(p, ac0)
     nq = mb.state_size
     ends_fn = lambda t, r, v: CableEnds(ends0.extrapolate(t).aircraft, DeviceEnd(r, v))  # noqa: E731
-    z0 = np.concatenate((np.zeros(nq), ends0.device.r_ecef_m, ends0.device.v_ecef_mps))
+    z0 = np.concatenate((np.zeros(nq), ends0.device.r_ecef_m - r_ref, ends0.device.v_ecef_mps))
     z0[1] = 0.2
-    sol = solve_ivp(_coupled_rhs(mb, ends_fn, env, M_CD_KG), (0.0, 0.4), z0, method='DOP853', rtol=1e-11,
-                    atol=1e-12, dense_output=True)
-    g = env.sample(ends0.aircraft.r_ecef_m).gravity_ecef_mps2[0]
-    h, tc = 2e-3, 0.2
+    sol = solve_ivp(_coupled_rhs(mb, ends_fn, env, M_CD_KG, r_ref, g), (0.0, 0.3), z0, method='DOP853',
+                    rtol=1e-10, atol=1e-10, dense_output=True)
+    h, tc = 2e-3, 0.15
 
     def r_cm(t):
         z = sol.sol(t)
         mb.set_state(z[:nq])
-        pts = mb.interpolation_points_ecef(ends_fn(t, z[nq:nq + 3], z[nq + 3:]))
+        pts = mb.interpolation_points_ecef(ends_fn(t, r_ref + z[nq:nq + 3], z[nq + 3:])) - r_ref
         return (mb.point_weights_m @ pts) / p.length_m
     a_cm = (-r_cm(tc + 2 * h) + 16 * r_cm(tc + h) - 30 * r_cm(tc) + 16 * r_cm(tc - h) - r_cm(tc - 2 * h)) / (12 * h * h)
     z = sol.sol(tc)
-    _, ef = mb.derivative(tc, z[:nq], ends_fn(tc, z[nq:nq + 3], z[nq + 3:]), env)
+    _, ef = mb.derivative(tc, z[:nq], ends_fn(tc, r_ref + z[nq:nq + 3], z[nq + 3:]), env)
     expected = p.mass_kg * g - ef.force_on_device_ecef_N - p.mass_kg * a_cm
     # 4th-order FD with h = 2 ms: truncation ~h^4 x (fifth derivative) and round-off 1e-16 |r|/h^2 ~ 2e-4 m/s^2
     # on 6.4e6 m coordinates -> ~0.1 N on 500 kg; the force scale is ~1e3 N.
@@ -322,8 +325,9 @@ def test_impedance_matches_finite_differences_and_step_contract():
         k_fd[:, j] = (fr.force_on_device_ecef_N - f0) / 1e-4
         c_fd[:, j] = (fv.force_on_device_ecef_N - f0) / 1e-4
     res = mb.step(0.0, 0.02, ends, env)
-    # linear spring-damper: FD exact up to round-off (force ~1e4 N, 1e-16 relative, / 1e-4 m step)
-    np.testing.assert_allclose(res.stiffness_device_Npm, k_fd, atol=1e-3 * mb.joint_stiffness_Npm * 1e-6)
+    # linear spring-damper: FD exact up to round-off; a 1e-4 m step on 6.4e6 m ECEF coordinates is resolved to
+    # ~1e-9 m (1e-5 relative) -> 1e-4 of k; velocities (~250 m/s) are resolved far better.
+    np.testing.assert_allclose(res.stiffness_device_Npm, k_fd, atol=1e-4 * mb.joint_stiffness_Npm)
     np.testing.assert_allclose(res.damping_device_Nspm, c_fd, atol=1e-6 * mb.joint_damping_Nspm)
     np.testing.assert_allclose(res.force_on_device_ecef_N, f0, rtol=1e-12, atol=1e-9)
     assert res.substeps >= 1

@@ -28,7 +28,8 @@ from iac_core.errors import ConfigError
 from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTick
 
 from . import topics as T
-from .lockstep import END_PREFIX, GOODBYE_STEP, NS_PER_S, Agent, as_msg, parse_ack, participant_main, time_msg
+from .lockstep import (END_PREFIX, GOODBYE_STEP, NS_PER_S, Agent, LightTick, as_msg, clock_cdr, parse_ack,
+                       participant_main, time_msg)
 
 EXIT_CODES = {RunStatus.DONE: 0, RunStatus.FAILED: 1, RunStatus.STOPPED: 2}
 STATE_NAMES = {RunStatus.WAITING: 'waiting', RunStatus.RUNNING: 'running', RunStatus.DONE: 'done',
@@ -140,6 +141,8 @@ class ClockMaster(Agent):
             self._reg_ack_pub.publish(RegisterAck(participant=p, nonce=reg.nonce, accepted=True, ready=True,
                                                   dt_ns=self.dt_ns, last_step=self.last_step))
         self._publish_status()
+        for o in self._all_outputs:     # outside subscribers (single mode): looked up now, not 50 ms later
+            o.refresh()
         self.t_first_tick = time.monotonic()
         self.cpu_first_tick = time.process_time()
         self.thread_first_tick = time.thread_time()
@@ -151,9 +154,12 @@ class ClockMaster(Agent):
         self.acked = set()
         t_ns = k * self.dt_ns
         self._t_tick = time.monotonic()
-        stamp = time_msg(t_ns)
-        self._clock_pub.publish(Clock(clock=stamp))
-        self._tick_pub.publish(StepTick(stamp=stamp, step=k, t_ns=t_ns, dt_ns=self.dt_ns, last_step=self.last_step))
+        dt, last = self.dt_ns, self.last_step
+        # /clock: its canonical CDR is built with struct (the recorder writes these bytes in single mode);
+        # the tick: a LightTick for in-process participants, a StepTick message over DDS.
+        self._clock_pub.publish_data(clock_cdr(t_ns), lambda: Clock(clock=time_msg(t_ns)))
+        self._tick_pub.publish_light(LightTick(k, t_ns, dt, last),
+                                     lambda: StepTick(stamp=time_msg(t_ns), step=k, t_ns=t_ns, dt_ns=dt, last_step=last))
 
     def _on_ack(self, buf):
         step, participant, error = parse_ack(buf)

@@ -42,10 +42,12 @@ from iac_core.errors import ConfigError, StateError
 from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTick
 
 from . import topics as T
+from .cdr import decoder
 
 NS_PER_S = 1_000_000_000
 REGISTER_PERIOD_S = 0.1        # resend period of Register until the master answers ready
 _HOUSEKEEPING_S = 0.05         # longest blocking wait: bounds the latency of signals and timeouts
+_QUEUE_BATCH = 1000            # in-process deliveries between two looks at DDS and housekeeping
 FAIL_LINGER_S = 2.0            # a failed participant waits this long for the master's FAILED status
 _SUBS_VERSION = [0]            # bumped whenever an agent creates a subscription (the Runner rebuilds its wait set)
 GOODBYE_STEP = 2**63           # StepAck.step of a participant's last message ("done, exiting")
@@ -197,38 +199,102 @@ class Output:
     topic: publish() then queues the message object for the decoding ones and the CDR bytes (serialized once)
     for the raw ones (the recorder, which canonicalizes the padding: ``iac_sim.cdr``), and uses DDS only when
     a subscriber outside the process is matched. Do not mutate a message after publishing it, and treat
-    received messages as read-only (local consumers share one object)."""
-    __slots__ = ('pub', 'topic', 'msg_type', 'local', 'queue')
+    received messages as read-only (local consumers share one object).
+
+    Whether a subscriber outside the process is matched (``remote``) is cached: the Runner refreshes it every
+    housekeeping period (50 ms) and when a participant starts, instead of asking rcl on every publish."""
+    __slots__ = ('pub', 'topic', 'msg_type', 'local', 'queue', 'remote', 'decoded_only', 'raw_only')
 
     def __init__(self, pub, topic, msg_type):
         self.pub, self.topic, self.msg_type = pub, topic, msg_type
         self.local = []
         self.queue = None
+        self.remote = True
+        self.decoded_only = self.raw_only = False
 
-    def publish(self, msg):
-        if not self.local:
+    def wired(self):
+        """The Runner added local sinks: classify them and look for outside subscribers."""
+        self.decoded_only = bool(self.local) and not any(s.raw for s in self.local)
+        self.raw_only = bool(self.local) and all(s.raw for s in self.local)
+        self.refresh()
+
+    def refresh(self):
+        if self.local:
+            self.remote = self.pub.get_subscription_count() > 0
+
+    def publish(self, msg, data=None):
+        """Publish msg; ``data`` (optional) is its canonical CDR serialization, used for local raw sinks."""
+        local = self.local
+        if not local:
             self.pub.publish(msg)
             return
-        data = None
         q = self.queue
-        for sink in self.local:
+        for sink in local:
             if sink.raw:
                 if data is None:
                     data = serialize_message(msg)
                 q.append((sink, data))
             else:
                 q.append((sink, msg))
-        if self.pub.get_subscription_count():
+        if self.remote:
             self.pub.publish(msg)
+
+    def publish_light(self, light, make_msg):
+        """Control messages in a composed process: when every subscriber is a local decoding one, hand them
+        ``light`` (an object with the fields they read, no rosidl message built); else publish make_msg()."""
+        if self.decoded_only and not self.remote:
+            q = self.queue
+            for sink in self.local:
+                q.append((sink, light))
+        else:
+            self.publish(make_msg())
+
+    def publish_data(self, data, make_msg):
+        """Like publish(make_msg(), data), without building the message when only local raw sinks listen."""
+        if self.raw_only and not self.remote:
+            q = self.queue
+            for sink in self.local:
+                q.append((sink, data))
+        else:
+            self.publish(make_msg(), data if self.local else None)
 
     def get_subscription_count(self):
         return self.pub.get_subscription_count()
 
 
+class LightAck:
+    """In-process StepAck (see Output.publish_light): the fields parse_ack reads."""
+    __slots__ = ('step', 'participant', 'error')
+
+    def __init__(self, step, participant, error=''):
+        self.step, self.participant, self.error = step, participant, error
+
+
+class LightTick:
+    """In-process StepTick (see Output.publish_light)."""
+    __slots__ = ('step', 't_ns', 'dt_ns', 'last_step')
+
+    def __init__(self, step, t_ns, dt_ns, last_step):
+        self.step, self.t_ns, self.dt_ns, self.last_step = step, t_ns, dt_ns, last_step
+
+    @property
+    def stamp(self):
+        return time_msg(self.t_ns)
+
+
+_CDR_LE_HEAD = b'\x00\x01\x00\x00'
+
+
+def clock_cdr(t_ns):
+    """Canonical CDR bytes of rosgraph_msgs/Clock(t_ns) (what a DDS reader in another process receives)."""
+    return _CDR_LE_HEAD + _STAMP_LE.pack(t_ns // NS_PER_S, t_ns % NS_PER_S)
+
+
 def as_msg(item, msg_type):
-    """The message object of a handler item (bytes are deserialized)."""
+    """The message object of a handler item (bytes are decoded with ``iac_sim.cdr.decoder``: the same object
+    rclpy's deserialize_message builds, 2-3x faster)."""
     if isinstance(item, (bytes, bytearray, memoryview)):
-        return deserialize_message(item, msg_type)
+        return decoder(msg_type)(item)
     return item
 
 
@@ -236,7 +302,10 @@ def stamp_of(item):
     """Sim time [ns] of a handler item: its Header / Time stamp (first field)."""
     if isinstance(item, (bytes, bytearray, memoryview)):
         return stamp_ns(item)
-    st = item.header.stamp if hasattr(item, 'header') else (item.stamp if hasattr(item, 'stamp') else item.clock)
+    try:
+        st = item.header.stamp
+    except AttributeError:
+        st = item.stamp if hasattr(item, 'stamp') else item.clock
     return st.sec * NS_PER_S + st.nanosec
 
 
@@ -377,13 +446,31 @@ class Participant(Agent):
         self._next_register = 0.0
         self._t_first_tick = None
         self._end_request = None   # (reason, sent) of request_end()
+        self.tickless = False      # set by prepare()
         self._cpu_first_tick = None
-        self._raw_subscription(T.TICK, StepTick, self._on_tick_bytes, T.QOS_CONTROL, raw=False)
+        self._tick_sub = None    # created by prepare() if this participant needs the tick (see needs_tick)
         self._raw_subscription(T.REGISTER_ACK, RegisterAck, self._on_register_ack_bytes, T.QOS_CONTROL, raw=False)
         self._raw_subscription(T.STATUS, RunStatus, self._on_status_bytes, T.QOS_LATCHED, raw=False)
         self._ack_pub = self._publisher(StepAck, T.ACK, T.QOS_CONTROL)
         self._register_pub = self._publisher(Register, T.REGISTER, T.QOS_CONTROL)
         self._control_outputs = {T.ACK: self._ack_pub, T.REGISTER: self._register_pub}
+
+    #: Does this participant subscribe to /sim/tick? None (default): only if it overrides ``on_tick`` or has no
+    #: gated input. A participant without on_tick whose gated inputs all carry step k (env, sensors, recorder)
+    #: starts step k when the first of them arrives -- its inputs define the step, the tick would be one more
+    #: DDS delivery per step for nothing (docs/architecture.md, "Lock-step protocol details").
+    needs_tick = None
+
+    def prepare(self):
+        """Called once by the Runner before it builds its wait set (after __init__ declared every input)."""
+        if self._tick_sub is not None:
+            return
+        need = self.needs_tick
+        if need is None:
+            need = type(self).on_tick is not Participant.on_tick or not any(i.gated for i in self._inputs)
+        self.tickless = not need
+        if need:
+            self._tick_sub = self._raw_subscription(T.TICK, StepTick, self._on_tick_bytes, T.QOS_CONTROL, raw=False)
 
     # -- declaration API --------------------------------------------------------------------------------
     def add_input(self, topic, msg_type, key=None, *, gated=True, raw=False, qos=None):
@@ -453,7 +540,31 @@ class Participant(Agent):
         if not self.started:
             self.dt_ns, self.last_step = int(dt_ns), int(last_step)
             self.started = True
+            for o in self._all_outputs:
+                o.refresh()
             self.on_start(self.dt_ns, self.last_step)
+            if self.tickless:
+                self._next_tickless()
+
+    def _next_tickless(self):
+        """Tickless: begin step last_done + 1 if one of its inputs is here (and run it once all are)."""
+        while self._current is None and not self._failed and not self.done:
+            k = self._last_done + 1
+            if self.last_step is not None and k > self.last_step:
+                return
+            t = k * self.dt_ns
+            if not any(t in i.buffer for i in self._inputs if i.gated):
+                return
+            self._begin_step(k, t)
+            self._try_step()
+
+    def _begin_step(self, k, t_ns):
+        self._ready = True
+        if self._t_first_tick is None:
+            self._t_first_tick = time.perf_counter()
+            self._cpu_first_tick = time.process_time()
+            self._thread_first_tick = time.thread_time()
+        self._current = (k, t_ns)
 
     def _on_register_ack_bytes(self, buf):
         msg = as_msg(buf, RegisterAck)
@@ -473,6 +584,13 @@ class Participant(Agent):
     def _finish_run(self, state, message):
         if self.done:
             return
+        if state == RunStatus.DONE and not self.stats:
+            self._record_stats()      # the run was shortened (request_end) and this participant is tickless
+        if self._current is None and self.tickless and self.started and state != RunStatus.DONE:
+            k = self._last_done + 1
+            if self.last_step is None or k <= self.last_step:
+                print(f'{self.name}: run ended before step {k} began, no input of it arrived '
+                      f'({", ".join(i.topic for i in self._inputs if i.gated)})', file=sys.stderr, flush=True)
         if self._current is not None and state != RunStatus.DONE:
             k, t = self._current
             missing = [i.topic for i in self._inputs if i.gated and t not in i.buffer]
@@ -503,11 +621,7 @@ class Participant(Agent):
         self._start(dt_ns, last_step)
         if last_step != self.last_step:    # the master shortened the run (a participant's request_end)
             self.last_step = int(last_step)
-        if self._t_first_tick is None:
-            self._t_first_tick = time.perf_counter()
-            self._cpu_first_tick = time.process_time()
-            self._thread_first_tick = time.thread_time()
-        self._current = (k, t_ns)
+        self._begin_step(k, t_ns)
         self._guard(self.on_tick, k, t_ns)
         self._try_step()
 
@@ -525,8 +639,12 @@ class Participant(Agent):
         if self._current is None and self.dt_ns and t <= self._last_done * self.dt_ns:
             raise ParticipantFailed(f'{self.name}: message on {inp.topic} for the finished step at {t} ns')
         inp.buffer[t] = buf
-        if self._current is not None and self._current[1] == t:
-            self._try_step()
+        cur = self._current
+        if cur is not None:
+            if cur[1] == t:
+                self._try_step()
+        elif self.tickless and self.started:
+            self._next_tickless()
 
     def _try_step(self):
         k, t = self._current
@@ -551,9 +669,16 @@ class Participant(Agent):
                 self._ack_pub.publish(StepAck(stamp=time_msg(t), step=k, participant=self.name,
                                               error=END_PREFIX + er[0]))
             else:
-                self._ack_pub.publish(StepAck(stamp=time_msg(t), step=k, participant=self.name))
+                self._ack_pub.publish_light(LightAck(k, self.name),
+                                            lambda: StepAck(stamp=time_msg(t), step=k, participant=self.name))
         if self.is_last_step(k):
-            self.stats = {'steps': k + 1, 'wall_s': time.perf_counter() - self._t_first_tick,
+            self._record_stats()
+        elif self.tickless:
+            self._next_tickless()
+
+    def _record_stats(self):
+        if self._t_first_tick is not None:
+            self.stats = {'steps': self._last_done + 1, 'wall_s': time.perf_counter() - self._t_first_tick,
                           'cpu_s': time.process_time() - self._cpu_first_tick,
                           'cpu_main_thread_s': time.thread_time() - self._thread_first_tick}
 
@@ -584,6 +709,11 @@ class Runner:
         self.stop_reason = None
         self._stop_sent = False
         self.queue = deque()
+        self._wired = []
+        for a in self.agents:
+            prep = getattr(a, 'prepare', None)
+            if prep is not None:
+                prep()
         # Started by run_sim: stop when it disappears (no orphans even if run_sim is SIGKILLed).
         self._parent_pid = int(os.environ.get('IAC_PARENT_PID', '0') or 0)
         if local_delivery and len(self.agents) > 1:
@@ -612,6 +742,9 @@ class Runner:
                 s.sub = None
                 a._local_subs.append(s)
             a._subs = keep
+        self._wired = [o for os_ in outs.values() for o in os_ if o.local]
+        for o in self._wired:
+            o.wired()
 
     def _build(self):
         self._subs = [s for a in self.agents for s in a._subs]
@@ -635,11 +768,17 @@ class Runner:
         agents = self.agents
         monotonic = time.monotonic
         version = _SUBS_VERSION[0]
+        popleft = queue.popleft
+        wired = self._wired
         while True:
-            while queue:
-                sink, item = queue.popleft()
+            # In-process deliveries; bounded, so that housekeeping (signals, timeouts, the parent check) also
+            # runs during a long single-process run, whose queue never empties before the end.
+            n = _QUEUE_BATCH
+            while queue and n:
+                sink, item = popleft()
                 if not sink.agent.done:
                     sink.handler(item)
+                n -= 1
             now = monotonic()
             if deadline is not None and now > deadline:
                 return
@@ -656,6 +795,8 @@ class Runner:
                 if self._parent_pid and os.getppid() != self._parent_pid:
                     self.request_stop(f'parent process {self._parent_pid} exited')
                 nxt = now + _HOUSEKEEPING_S
+                for o in wired:
+                    o.refresh()
                 for a in live:
                     d = a.poll(now)
                     if d is not None and d < nxt:
@@ -669,14 +810,15 @@ class Runner:
                 self._build()
                 return self.run(deadline)
             if not handles and not srv_handles:
-                time.sleep(max(0.0, min(next_poll - monotonic(), _HOUSEKEEPING_S)))
+                if not queue:
+                    time.sleep(max(0.0, min(next_poll - monotonic(), _HOUSEKEEPING_S)))
                 continue
             ws.clear_entities()
             for h in handles:
                 ws.add_subscription(h)
             for h in srv_handles:
                 ws.add_service(h)
-            timeout = next_poll - monotonic()
+            timeout = 0 if queue else next_poll - monotonic()
             ws.wait(int(timeout * 1e9) if timeout > 0 else 0)
             for ptr in ws.get_ready_entities('subscription'):
                 s = by_ptr[ptr]

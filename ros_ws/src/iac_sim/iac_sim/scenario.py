@@ -398,6 +398,8 @@ def _altitude(V, v, path, atm_model):
     hi = USSA76_MAX_ALT_M if atm_model == 'ussa76' else 1e8
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise V.err(path, f'must be a number in [0, {hi:g}] [m] (height above the WGS84 ellipsoid), got {_show(v)}')
+    if isinstance(v, float) and not math.isfinite(v):     # name the model's range, not [-inf, inf]
+        raise V.err(path, f'must be a finite number in [0, {hi:g}] [m] (height above the WGS84 ellipsoid), got {v!r}')
     alt = V.number(v, path, unit='m')
     _check_altitude(V, alt, path, atm_model)
     return alt

@@ -309,6 +309,8 @@ class Supervisor:
                         end = time.monotonic() + MASTER_REACT_S
                         while time.monotonic() < end and not self._status_final(status_path):
                             time.sleep(0.05)
+                        if c.returncode > 0 and (_read_status(status_path) or {}).get('state') == 'failed':
+                            failure = None    # the master ended the run itself: its message names node and step
                         break
             abnormal = self.stop_signal is not None or failure is not None
             # the master ended without a final status (it crashed): nobody will tell the others, stop them now

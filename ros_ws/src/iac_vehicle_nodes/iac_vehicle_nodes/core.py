@@ -115,6 +115,8 @@ class VehicleCore:
         if self.type == 'prescribed':
             if env_msg is not None:
                 self.prev_env = C.linearized_env_from_msg(env_msg, self.name, self.omega, self.x[:3])
+            if not last:
+                self._check_ground(k, t_ns, self.bv.prescribed.state_at((t_ns + self.dt_ns) / C.NS_PER_S))
             return
         if self.guided:
             self.cmd = self.cp.next(k, t_ns, command, command_source)
@@ -139,7 +141,10 @@ class VehicleCore:
         if not np.all(np.isfinite(x_new)):     # dynamics.step raises first; belt and braces
             raise StateError(f'vehicle {self.name}: state became non-finite at t = {t_s + self.dt_s:.6g} s')
         self.x = x_new
-        alt = float(self.env_full.local_frame(x_new[:3])[2][0])   # geometry only (WGS84 or flat Earth)
+        self._check_ground(k, t_ns, x_new)
+
+    def _check_ground(self, k, t_ns, x_next):
+        alt = float(self.env_full.local_frame(x_next[:3])[2][0])   # geometry only (WGS84 or flat Earth)
         if alt < self.ground_alt_m and self.ground_impact is None:
             self.ground_impact = (k + 1, (t_ns + self.dt_ns) / C.NS_PER_S)
 

@@ -444,12 +444,12 @@ class ModalBeamCable(CableModel):
             raise ConfigError(f"modal_beam initialize mode must be 'straight' or 'equilibrium', got {mode!r}")
         self._initialized = True
 
-    def static_equilibrium(self, ends, env, tip_force_ecef_N=None, tol_m=1e-9, max_iter=200):
+    def static_equilibrium(self, ends, env, tip_force_ecef_N=None, tol_m=1e-9, max_iter=200, relaxation=1.0):
         """Elastic coordinates q of the static equilibrium in the (moving) frame with q' = q'' = 0: the joint
         holds the tip to ``ends.device`` (displacement controlled) or, with ``tip_force_ecef_N``, a dead force
         replaces the joint (force controlled, e.g. the CD weight). Fixed-point iteration on the load-dependent
-        parts (drag at the deformed points, geometric stiffness, foreshortening); raises StateError if it does
-        not converge."""
+        parts (drag at the deformed points, geometric stiffness, foreshortening) with under-relaxation
+        ``relaxation`` in (0, 1]; raises StateError if it does not converge."""
         self._check_ends(ends)
         fr = self._frame(ends)
         nq = self.nq
@@ -471,11 +471,12 @@ class ModalBeamCable(CableModel):
             q_new = np.linalg.solve(kt, rhs)
             if not np.all(np.isfinite(q_new)):
                 raise StateError('modal_beam static equilibrium diverged (non-finite coordinates)')
-            if np.max(np.abs(q_new - q)) < tol_m:
+            change = float(np.max(np.abs(q_new - q)))
+            if change < tol_m:
                 return q_new
-            q = q_new
+            q = q + relaxation * (q_new - q)
         raise StateError(f'modal_beam static equilibrium did not converge in {max_iter} iterations '
-                         f'(last change {np.max(np.abs(q_new - q)):.3g} m); first order with lateral loads has '
+                         f'(last change {change:.3g} m); first order with lateral loads has '
                          'no useful equilibrium (EI only)')
 
     def interpolation_points_ecef(self, ends=None):

@@ -323,7 +323,10 @@ def plot_sweep(rows, path, title='coupling error over the macro step'):
     ax.set_xlabel('macro step [ms]')
     ax.set_ylabel('error (units in the legend)')
     ax.grid(True, which='both', alpha=0.3)
-    ax.legend(loc='best', fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc='best', fontsize=8)
+    else:
+        ax.text(0.5, 0.5, 'every error is zero', transform=ax.transAxes, ha='center')
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
