@@ -35,14 +35,27 @@ def run_case(name, args, out_root):
     out = Path(out_root) / name
     cmd = [sys.executable, str(ROOT / 'scripts' / 'run_sim.py'), '--out', str(out), '--no-progress', *args]
     t0 = time.monotonic()
+    load0 = os.getloadavg()[0]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
     wall = time.monotonic() - t0
+    load = [load0, os.getloadavg()[0]]      # 1-min load average before/after: the machine is shared
     summary_path = out / 'summary.json'
     if r.returncode != 0 or not summary_path.exists():
         lines = [l for l in r.stderr.strip().splitlines() if l.strip()]
-        return {'available': False, 'reason': lines[-1] if lines else f'exit {r.returncode}', 'command': cmd[1:]}
+        return {'available': False, 'reason': lines[-1] if lines else f'exit {r.returncode}', 'command': cmd[1:],
+                'load_avg_1min': load}
     s = json.loads(summary_path.read_text())
-    return {'available': True, 'steps': s.get('steps'), 'steps_per_s': s.get('steps_per_s'),
+    by_process = {}
+    for f in sorted((out / 'stats').glob('*.json')):     # per participant, stepping phase (lockstep stats)
+        try:
+            d = json.loads(f.read_text())
+            steps = d.get('steps') or 0
+            if steps:
+                by_process[f.stem] = {'cpu_per_step_us': d['cpu_s'] / steps * 1e6,
+                                      'main_thread_cpu_per_step_us': d.get('cpu_main_thread_s', 0.0) / steps * 1e6}
+        except (OSError, ValueError, KeyError):
+            continue
+    return {'available': True, 'load_avg_1min': load, 'by_process': by_process, 'steps': s.get('steps'), 'steps_per_s': s.get('steps_per_s'),
             'real_time_factor': s.get('real_time_factor'), 'cpu_per_step_us': s.get('cpu_per_step_us'),
             'macro_step_s': s.get('macro_step_s'), 'sim_time_s': s.get('sim_time_s'),
             'stepping_wall_s': s.get('wall_time_s'), 'wall_s': wall, 'mode': s.get('mode')}
@@ -110,7 +123,7 @@ def main(argv=None):
             if r['available']:
                 print(f'bench: {name}: {r["steps_per_s"] or 0:.0f} steps/s, real-time factor '
                       f'{r["real_time_factor"] or 0:.2f}, CPU/step '
-                      f'{(r["cpu_per_step_us"] or 0):.0f} us', file=sys.stderr)
+                      f'{(r["cpu_per_step_us"] or 0):.0f} us, load {r["load_avg_1min"][0]:.1f}', file=sys.stderr)
             else:
                 print(f'bench: {name}: not available: {r["reason"]}', file=sys.stderr)
     sk, pr, si = (result.get(k, {}) for k in ('skeleton', 'processes', 'single'))

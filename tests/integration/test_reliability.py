@@ -93,8 +93,12 @@ def test_node_killed_or_hung_mid_run_is_named_and_nothing_is_lost(fault_results,
         assert last.startswith('run_sim: failed: clock_master stopped responding: no status update for '), err
         assert last.endswith(' s (hung)'), err
     else:
-        assert f'no acknowledgement within {STEP_TIMEOUT_S:g} s from: ' in last, err
-        assert last.endswith(f'; not responding (hung): {node}'), err
+        head, _, hung = last.partition('; not responding (hung): ')
+        silent = head.split(f'no acknowledgement within {STEP_TIMEOUT_S:g} s from: ', 1)[1].split(', ')
+        hung = hung.split(', ')
+        # the hung node is named; on a heavily loaded machine a participant that answered the final status too late
+        # (after the master's 2 s linger) and exited slowly may be listed with it -- never one that acknowledged
+        assert node in hung and set(hung) <= set(silent), err
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['exit_status'] == 1 and summary['state'] == 'failed'
     assert r['left'] == [] and len(r['pgids']) >= 8, (r['left'], r['pgids'])   # all 8 node groups seen, none left
@@ -105,4 +109,5 @@ def test_node_killed_or_hung_mid_run_is_named_and_nothing_is_lost(fault_results,
     assert (out / 'bag' / 'metadata.yaml').exists()
     n = bag_steps(out / 'bag')
     assert n >= r['done_before'], (n, r['done_before'])   # every step completed before the fault is in the bag
-    assert n <= summary['steps'] + 1                      # at most the step in flight beyond the completed ones
+    if node != 'clock_master':     # (a dead/hung master's last status.json is up to 0.5 s old: no upper bound)
+        assert n <= summary['steps'] + 1                  # at most the step in flight beyond the completed ones

@@ -63,7 +63,16 @@ def _never_up_case(out):
     sf = R.write_scenario(out / 'never_up.yaml', R.lv_only(guidance={
         'pilot': {'plugin': 'reliability_tools:NeverUp', 'controls': ['lv']}}))
     run = Run(out / 'out', '--startup-timeout', STARTUP_TIMEOUT_S, scenario=sf, duration=None, dom=domain(40))
-    time.sleep(3.0)
+    end = time.monotonic() + 60.0
+    while time.monotonic() < end:          # until run_sim has started every node (then remember the tree)
+        time.sleep(0.2)
+        try:
+            run.node_pid('pilot')
+            run.node_pid('recorder')
+            break
+        except AssertionError:
+            pass
+    time.sleep(0.5)
     run.snapshot()
     return run, {}
 

@@ -92,6 +92,7 @@ def test_decoder_equals_rclpy_deserialization(name):
         cls = getattr(importlib.import_module('iac_interfaces.msg'), name)
     rng = random.Random(name)
     dec = decoder(cls)
+    assert dec.__name__ == 'dec', f'{name}: the generated decoder fell back to rclpy'   # every field handled
     for _ in range(N_SAMPLES):
         buf = serialize_message(fill(cls, rng))
         ref = deserialize_message(buf, cls)
