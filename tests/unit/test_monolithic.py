@@ -160,7 +160,7 @@ def test_make_sim_demo(tmp_path):
     import json
     import subprocess
     import sys
-    script = __file__.rsplit('/tests/', 1)[0] + '/scripts/make_sim.py'
+    script = __file__.rsplit('/tests/', 1)[0] + '/scripts/demo_core.py'
     proc = subprocess.run([sys.executable, script, '--out', str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert 'altitude_m' in proc.stdout and 'throttle' in proc.stdout
