@@ -3,6 +3,7 @@
 
     run_sim.py --scenario <name|path> --out <dir> [--mode processes|single|monolithic] [--duration S]
                [--macro-step S] [--set key=value ...] [--domain-id N] [--storage mcap|sqlite3]
+               [--step-timeout S] [--startup-timeout S] [--stop-grace S]   (docs/reliability.md)
 
 processes (default): every node its own OS process, lock-stepped by the clock master over ROS 2 (loopback only).
 single: the same node classes in one process (one wait set). monolithic: the iac_core reference runner without

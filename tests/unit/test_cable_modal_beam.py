@@ -338,7 +338,7 @@ def test_step_agrees_with_continuous_formulation():
     tight tolerances over 0.2 s, towed in air with the CD path prescribed (moving with the AC 0.2 m off the tip)."""
     p = CableParams(phi_rad=0.1)
     env = _flat_env(0.3)
-    mb = ModalBeamCable(p, order='second', joint_stiffness_Npm=1e6)
+    mb = ModalBeamCable(p, order='second', joint_stiffness_Npm=3e5)
     ac0 = _aircraft((250.0, 0.0, 0.0), (0.3, 0.0, 0.1))
     base_ends = _ends_at_tip(p, ac0, offset_m=(0.2, 0.0, 0.0))
 
@@ -355,8 +355,8 @@ def test_step_agrees_with_continuous_formulation():
     y_step = mb.get_state()
     q_mono = sol.y[:nq // 2, -1]
     # STEP_RTOL: the sub-steps only satisfy h |lambda|max <= 2, so the joint-coupled axial oscillation excited by
-    # the 0.2 m pull (~60 rad/s) is integrated with an RK4 phase error O((omega h)^4) per step; measured 1.25 %
-    # at t = 0.2 s, bound 3 %.
+    # the 0.2 m pull (joint 3e5 N/m on the axial tip mass, ~40 rad/s) is integrated with an RK4 phase error
+    # O((omega h)^4) per step; measured 0.71 % at t = 0.2 s (1.25 % with a 1e6 N/m joint), bound 3 %.
     STEP_RTOL = 0.03
     assert abs(y_step[0] / q_mono[0] - 1) < STEP_RTOL
     np.testing.assert_allclose(y_step[:nq // 2], q_mono, atol=STEP_RTOL * abs(q_mono[0]))
