@@ -209,3 +209,12 @@ def test_prescribed_vehicle_moves_at_constant_velocity(tmp_path):
         v = C.StateView(m)
         assert np.array_equal(v.x[3:], x0[3:]) and np.allclose(v.x[:3], x0[:3] + x0[3:] * k * 0.01, rtol=0, atol=1e-9)
         assert m.vehicle_type == 'prescribed' and m.airspeed == pytest.approx(100.0, abs=1e-9)
+
+
+def test_guidance_plugin_and_parameters_are_checked_before_the_run():
+    from iac_sim.scenario import ScenarioError
+    with pytest.raises(ScenarioError, match=r'guidance\.pilot: MatchDescentGuidance: parameter k_h must be a number '
+                                            r'in \[0.0, 1.0\], got 5'):
+        build(load_scenario('study2_guided', ['guidance.pilot.parameters.k_h=5']))
+    with pytest.raises(ScenarioError, match=r'guidance\.pilot: guidance plugin .* cannot be loaded'):
+        build(load_scenario('study2_guided', ['guidance.pilot.plugin=no_such_module:Law']))

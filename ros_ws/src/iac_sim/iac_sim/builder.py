@@ -397,6 +397,12 @@ def build(scenario):
             raise _err(scenario, 'cable', f'initial end forces of the {scenario.cable.model} cable: {e}') from None
         out.initial_forces = {scenario.cable.link[0]: np.asarray(ef.force_on_aircraft_ecef_N, dtype=float),
                               scenario.cable.link[1]: np.asarray(ef.force_on_device_ecef_N, dtype=float)}
+    for g in scenario.guidance:     # the plugin must load and accept its parameters before anything is started
+        from .guidance import load_law
+        try:
+            load_law(g.plugin, g.controls, dict(g.parameters), {v.name: v.type for v in scenario.vehicles})
+        except IacError as e:
+            raise _err(scenario, f'guidance.{g.name}', str(e)) from None
     for b in built.values():
         if b.x0 is None:     # pragma: no cover - the loader guarantees a placement
             raise _err(scenario, f'vehicles.{b.name}.initial', 'missing')
