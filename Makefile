@@ -1,7 +1,6 @@
 # In-air-capturing simulation: the two commands are `make sim` and `make test`; both set up first.
 SHELL := /bin/bash
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
-export PYTHONDONTWRITEBYTECODE := 1
 PY := .venv/bin/python
 OUT ?= runs/latest
 BOOTSTRAP_PY ?= $(shell command -v python3.11 || command -v python3.12 || command -v python3)

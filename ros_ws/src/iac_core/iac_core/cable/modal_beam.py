@@ -66,6 +66,11 @@ foreshortening of the tip are frozen; elastic, damping and joint forces and the 
 RK4 sub-steps h = dt / n with n the smallest integer such that h |lambda|_max <= 2 and |R_RK4(lambda h)| <= 1
 for every eigenvalue lambda of A (the highest one is the joint on the tip modal mass:
 omega^2 ~ k Psi_L^2 / M, e.g. sqrt(k 4 / (m L)) for the bending modes).
+
+Distributed coupling: the CD integrates the returned K = -k I, C = -c I over the macro step while the beam tip
+follows the CD's extrapolated path; the tip's modal mass (m L/2 axially) is comparable to the CD's, so this
+exchange is bounded only for sqrt(k / m_CD) dt <~ 0.5 (measured; docs/cable.md "Modal beam / Coupling").
+``coupled_joint_stiffness_Npm(m_CD, dt)`` gives that joint stiffness; the default 100 EA/L is for continuous use.
 """
 import math
 from dataclasses import dataclass
@@ -85,8 +90,28 @@ from .drag import drag_forces_core
 # damping of the joint on the axial tip modal mass m L / 2.
 JOINT_STIFFNESS_FACTOR = 100.0
 JOINT_DAMPING_RATIO = 0.2
+# Joint stiffness for the distributed coupling (docs/cable.md, "Modal beam / Coupling"): the CD integrates the
+# exact joint impedance K = -k I while the beam tip moves with the CD's extrapolated path, an explicit exchange
+# through the joint that stays stable only while the joint's frequency on the CD mass is resolved by the macro
+# step, sqrt(k/m_CD) dt <= COUPLING_NUMBER (measured in study 1: 0.47 bounded over 100 s at 10 ms; 0.86 grew
+# from 75 s). ``coupled_joint_stiffness_Npm`` gives that k.
+COUPLING_NUMBER = 0.5
 RK4_IMAG_LIMIT = 2.0           # h |lambda| <= 2 (RK4 is stable up to 2.83 on the imaginary axis)
 MAX_SUBSTEPS = 100000
+
+
+def coupled_joint_stiffness_Npm(device_mass_kg, macro_step_s, coupling_number=COUPLING_NUMBER):
+    """Ball-joint stiffness k = m_CD (kappa / dt)^2 for which the distributed exchange (the CD integrating the
+    joint impedance over a macro step dt while the beam follows the CD's extrapolated path) is stable:
+    the joint's frequency on the CD, sqrt(k / m_CD), times dt equals ``coupling_number`` kappa (default 0.5;
+    see docs/cable.md, "Modal beam / Coupling"). Static compliance error: the joint adds T / k to the cable's
+    stretch T L / EA under a tension T (the series stiffness is EA/L k / (EA/L + k))."""
+    for name, v in (('device_mass_kg', device_mass_kg), ('macro_step_s', macro_step_s),
+                    ('coupling_number', coupling_number)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v) \
+                or v <= 0:
+            raise ConfigError(f'modal_beam coupled joint stiffness: {name} must be a finite number > 0, got {v!r}')
+    return float(device_mass_kg) * (float(coupling_number) / float(macro_step_s)) ** 2
 
 
 class _EnvArrays:
