@@ -90,7 +90,7 @@ def main(argv=None):
     ap.add_argument('--round-trips', type=int, default=3000, help='round trips per wait-strategy measurement')
     ap.add_argument('--only', default='skeleton,processes,single,monolithic,skeleton_single,wait_strategies',
                     help='comma-separated subset of the cases')
-    ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for the runs (default: $ROS_DOMAIN_ID or 1 + pid % 100)')
+    ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for the runs (default: $ROS_DOMAIN_ID or 1 + pid %% 100)')
     args = ap.parse_args(argv)
     domain = args.domain_id if args.domain_id is not None else int(os.environ.get('ROS_DOMAIN_ID') or 1 + os.getpid() % 100)
     dom = ['--domain-id', str(domain)]
