@@ -105,7 +105,11 @@ def _setup():
 
 
 def _run(model, option, value, env, params, eq, ac_at, r_cd0, v_cd0, dt, sim_s):
-    cab = make_cable(model, params, **{option: value})
+    opts = {option: value}
+    if model == 'modal_beam':     # the ball-joint stiffness the macro-step coupling needs (docs/cable.md, Coupling)
+        from iac_core.cable.modal_beam import coupled_joint_stiffness_Npm
+        opts['joint_stiffness_Npm'] = coupled_joint_stiffness_Npm(135.0, dt)
+    cab = make_cable(model, params, **opts)
     dt = min(dt, 0.999 * getattr(cab, 'max_macro_step_s', math.inf))   # lumped_mass: its stable coupling limit
     if model == 'lumped_mass':      # nodes on the towed equilibrium shape, the CD at its end
         dev = _Device(r_cd0, v_cd0, env)
