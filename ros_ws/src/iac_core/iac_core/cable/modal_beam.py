@@ -78,12 +78,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..constants import OMEGA_EARTH_RADPS
 from ..errors import ConfigError, StateError
 from . import shapes
 from .base import (CableEnds, CableModel, CableOutputs, CableStepResult, EndForces, body_vector_path_ecef,
                    cable_frame, end_paths)
 from .drag import drag_forces_core
+from .envfields import env_arrays
 
 # Default joint stiffness: JOINT_STIFFNESS_FACTOR x the cable's axial stiffness EA/L, so that the joint adds
 # 1 % to the axial compliance (axial frequency ~0.5 % low). Default damping: JOINT_DAMPING_RATIO of critical
@@ -120,14 +120,6 @@ class _EnvArrays:
 
     def __init__(self, g, rho, wind, omega):
         self.gravity_ecef_mps2, self.density_kgpm3, self.wind_ecef_mps, self.omega_ecef_radps = g, rho, wind, omega
-
-
-def _omega_earth(env, sample):
-    w = getattr(env, 'omega_ecef_radps', None)
-    if w is not None:
-        return np.asarray(w, dtype=float).reshape(3)
-    cf = np.asarray(sample.gravity_ecef_mps2) - np.asarray(sample.gravitation_ecef_mps2)
-    return np.array([0.0, 0.0, OMEGA_EARTH_RADPS if np.any(np.abs(cf) > 0.0) else 0.0])
 
 
 def _cross(a, b):
@@ -310,28 +302,7 @@ class ModalBeamCable(CableModel):
         return r_o, v_o, np.stack(rows, axis=1), r_cd, v_cd
 
     def _env(self, env, points):
-        if env is None:
-            raise ConfigError('modal_beam env must be an EnvSample or an object with sample(r_ecef_m), got None')
-        sample = env.sample(points) if hasattr(env, 'sample') else env
-        n = points.shape[0]
-        try:
-            g = np.asarray(sample.gravity_ecef_mps2, dtype=float).reshape(-1, 3)
-            rho = np.asarray(sample.density_kgpm3, dtype=float).reshape(-1)
-            wind = np.asarray(sample.wind_ecef_mps, dtype=float).reshape(-1, 3)
-        except AttributeError as exc:
-            raise ConfigError(f'modal_beam env must be an EnvSample or have sample(r): {exc}') from None
-        out = []
-        for name, a, shape in (('gravity_ecef_mps2', g, (n, 3)), ('density_kgpm3', rho, (n,)),
-                               ('wind_ecef_mps', wind, (n, 3))):
-            if a.shape[0] == 1 and n != 1:
-                a = np.broadcast_to(a, shape)
-            if a.shape != shape:
-                raise ConfigError(f'modal_beam env.{name} has {a.shape[0]} points, expected 1 or {n} '
-                                  '(one per interpolation point)')
-            if not np.all(np.isfinite(a)):
-                raise StateError(f'modal_beam env.{name} is not finite')
-            out.append(np.ascontiguousarray(a))
-        return _EnvArrays(*out, _omega_earth(env, sample))
+        return _EnvArrays(*env_arrays(env, points, who='modal_beam'))
 
     # ------------------------------------------------------------------ kinematics
     def _foreshortening(self, s_flat, qv, qw):
