@@ -28,31 +28,12 @@ import numpy as np
 
 from . import conversions as C
 from .builder import build, reference_run
+from .interfaces import interface_msg_dir, make_typestore
 from .scenario import Scenario, load_scenario
 
 __all__ = ['write_bag', 'write_monolithic_bag', 'make_typestore', 'interface_msg_dir']
 
 BAG_VERSION = 9
-
-
-def interface_msg_dir():
-    """The iac_interfaces .msg files: the installed share directory (venv prefix) or the source tree."""
-    import sys
-    for d in (Path(sys.prefix) / 'share' / 'iac_interfaces' / 'msg',
-              Path(__file__).resolve().parents[2] / 'iac_interfaces' / 'msg'):
-        if d.is_dir() and any(d.glob('*.msg')):
-            return d
-    raise FileNotFoundError('iac_interfaces .msg files not found (run make setup)')
-
-
-def make_typestore(msg_dir=None):
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    ts = get_typestore(Stores.ROS2_JAZZY)
-    types = {}
-    for f in sorted(Path(msg_dir or interface_msg_dir()).glob('*.msg')):
-        types.update(get_types_from_msg(f.read_text(), f'iac_interfaces/msg/{f.stem}'))
-    ts.register(types)
-    return ts
 
 
 def _software_version():

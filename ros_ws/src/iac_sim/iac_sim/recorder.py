@@ -34,32 +34,11 @@ from iac_interfaces.msg import RunStatus
 
 from . import topics as T
 from .cdr import canonical
+from .interfaces import interface_msg_dir, make_typestore  # noqa: F401  (re-exported)
 from .lockstep import Participant, participant_main, stamp_of
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 BAG_VERSION = 9   # rosbag2 format of Jazzy
-
-
-def interface_msg_dir():
-    """Directory of the installed iac_interfaces .msg files (ament share dir, else the source tree)."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        d = Path(get_package_share_directory('iac_interfaces')) / 'msg'
-        if d.is_dir():
-            return d
-    except Exception:  # noqa: BLE001 -- not installed through ament: use the source tree
-        pass
-    return Path(__file__).resolve().parents[2] / 'iac_interfaces' / 'msg'
-
-
-def make_typestore(msg_dir=None):
-    """A Jazzy typestore with every iac_interfaces message registered from its .msg text."""
-    ts = get_typestore(Stores.ROS2_JAZZY)
-    types = {}
-    for f in sorted(Path(msg_dir or interface_msg_dir()).glob('*.msg')):
-        types.update(get_types_from_msg(f.read_text(), f'iac_interfaces/msg/{f.stem}'))
-    ts.register(types)
-    return ts
 
 
 def typestore_from_bag(bag_path):

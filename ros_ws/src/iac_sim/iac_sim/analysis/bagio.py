@@ -15,7 +15,6 @@ Flattening: a message becomes one row of leaf values keyed by the dotted field p
 numpy array (N,) for scalars, (N, m) when every row has an array of the same length m, else a list.
 """
 import dataclasses
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,6 +22,8 @@ import numpy as np
 import yaml
 
 from iac_core.errors import ConfigError
+
+from ..interfaces import interface_msg_dirs, make_typestore
 
 __all__ = ['BagError', 'TopicSeries', 'BagData', 'read_bag', 'resolve_bag_path', 'interface_typestore',
            'interface_msg_dirs', 'SKIP_BY_DEFAULT', 'flatten_message', 'default_message', 'make_message']
@@ -118,29 +119,14 @@ class BagData:
         return sorted(t for t in self.topics if t.startswith('/sensors/'))
 
 
-def interface_msg_dirs():
-    """Directories holding iac_interfaces' .msg files: the repository's source tree, then the venv's share/."""
-    here = Path(__file__).resolve()
-    cands = [here.parents[3] / 'iac_interfaces' / 'msg']
-    for prefix in (os.environ.get('VIRTUAL_ENV'), os.environ.get('CONDA_PREFIX')):
-        if prefix:
-            cands.append(Path(prefix) / 'share' / 'iac_interfaces' / 'msg')
-    import sys
-    cands.append(Path(sys.prefix) / 'share' / 'iac_interfaces' / 'msg')
-    return [c for c in cands if c.is_dir()]
-
-
 def interface_typestore():
-    """A rosbags typestore: ROS 2 Jazzy's standard types + every iac_interfaces message from its .msg text."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    ts = get_typestore(Stores.ROS2_JAZZY)
+    """A rosbags typestore: ROS 2 Jazzy's standard types + every iac_interfaces message from its .msg text
+    (only the standard types when no definitions are found)."""
     dirs = interface_msg_dirs()
     if dirs:
-        types = {}
-        for f in sorted(dirs[0].glob('*.msg')):
-            types.update(get_types_from_msg(f.read_text(), f'iac_interfaces/msg/{f.stem}'))
-        ts.register(types)
-    return ts
+        return make_typestore(dirs[0])
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
 
 
 def resolve_bag_path(path):
