@@ -8,8 +8,9 @@
 # on the same easterly track, at its equilibrium glide (lift = weight cos(gamma) at alpha 18 deg gives
 # q ~ 2.9 kPa, i.e. ~131 m/s at 11.5 km, and L/D ~ 2.8, i.e. gamma ~ -20 deg: a steep descent of ~45 m/s).
 # The aircraft flies near-horizontally at 10 km and ~140 m/s (slow flight, so its ground speed is close to
-# the LV's horizontal speed), towing the CD at its cable equilibrium. The LV comes down to the CD's altitude
-# towards the end of the 30 s run (the LV falls behind horizontally: ~123 vs 140 m/s); /sensors/lv_cd_distance
+# the LV's horizontal speed), towing the CD at its cable equilibrium. The LV closes on the CD but, without
+# guidance, does not reach it in the 30 s run: the LV-CD distance falls from 1666 m to 898 m at 28 s, the LV still
+# ~330 m above and ~800 m behind the CD (docs/results.md; study2_guided closes it further); /sensors/lv_cd_distance
 # records the LV-CD distance every macro step.
 # Schema: scenarios/schema.md.
 name: study2_guided
