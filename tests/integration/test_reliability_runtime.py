@@ -25,7 +25,7 @@ import reliability_tools as R
 from reliability_tools import DT_NS, Run, bag_steps, domain, run_status_messages  # noqa: F401
 
 FAULT_AFTER_STEPS = 15
-STARTUP_TIMEOUT_S = 25.0   # the other nodes of the run (8 processes, cold start, 2 cores) must register well inside it
+STARTUP_TIMEOUT_S = 10.0
 # run_sim start -> exit beyond the start-up timeout: the master's own start-up (imports, counted before its
 # timeout starts: up to ~8 s with this module's runs in parallel on a loaded 2-core machine) + the master's
 # linger for goodbyes (<= 2 s) + the stop grace (2 s) + SIGTERM of the stuck node + margin

@@ -41,7 +41,7 @@ class CableNode(Participant):
         sc = load_scenario(self.config.scenario_file)
         if sc.cable is None:
             raise ConfigError(f'{self.name}: scenario {sc.source} has no cable')
-        self.core = CableCore(build(sc), 'cable')
+        self.core = CableCore(build(sc, check_guidance=False), 'cable')
         self.req_pub = self.add_output(T.env_request_topic('cable'), EnvRequest)
         self.force_pub = self.add_output(T.cable_force_topic('cable'), InterfaceForce)
         self.state_pub = self.add_output(T.cable_state_topic('cable'), CableState)

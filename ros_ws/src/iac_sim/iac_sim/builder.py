@@ -373,8 +373,12 @@ def _initialize_cable(cab, ends, env, mode, eq):
     cab.initialize(ends, env, mode=mode, **kw)
 
 
-def build(scenario):
-    """Scenario (or a name/path) -> BuiltScenario (every problem -> ScenarioError naming the key path)."""
+def build(scenario, check_guidance=True):
+    """Scenario (or a name/path) -> BuiltScenario (every problem -> ScenarioError naming the key path).
+
+    ``check_guidance``: load every guidance plugin with its parameters (a broken plugin is reported before
+    anything runs). The vehicle and cable nodes pass False: the guidance node itself loads its law, so a plugin
+    that hangs or fails is attributed to that node alone."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     env = build_environment(scenario.environment)
@@ -397,7 +401,7 @@ def build(scenario):
             raise _err(scenario, 'cable', f'initial end forces of the {scenario.cable.model} cable: {e}') from None
         out.initial_forces = {scenario.cable.link[0]: np.asarray(ef.force_on_aircraft_ecef_N, dtype=float),
                               scenario.cable.link[1]: np.asarray(ef.force_on_device_ecef_N, dtype=float)}
-    for g in scenario.guidance:     # the plugin must load and accept its parameters before anything is started
+    for g in (scenario.guidance if check_guidance else ()):   # the plugin must load and accept its parameters
         from .guidance import load_law
         try:
             load_law(g.plugin, g.controls, dict(g.parameters), {v.name: v.type for v in scenario.vehicles})

@@ -79,7 +79,7 @@ class VehicleNode(Participant):
                               f'{self.vehicle_type} (use {vtype}_node)')
         guidance = next((g for g in scenario.guidance if v in g.controls), None)
         self.guidance_mode = guidance.mode if guidance else None
-        self.core = VehicleCore(build(scenario), v, guided=guidance is not None,
+        self.core = VehicleCore(build(scenario, check_guidance=False), v, guided=guidance is not None,
                                 ground_alt_m=self.config.ground_alt_m)
         self.state_pub = self.add_output(T.state_topic(v), VehicleState)
         self.status_pub = self.add_output(f'/{v}/status', DiagnosticArray)
