@@ -24,10 +24,11 @@ import os
 from pathlib import Path
 
 from rclpy.parameter import Parameter
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
 
 from iac_core.errors import ConfigError
 from iac_interfaces.msg import RunStatus
@@ -35,6 +36,7 @@ from iac_interfaces.msg import RunStatus
 from . import topics as T
 from .cdr import canonical
 from .interfaces import interface_msg_dir, make_typestore  # noqa: F401  (re-exported)
+from .markers import MARKER_TOPIC, LocalTangentPlane, markers_from_messages, to_marker_array
 from .lockstep import Participant, participant_main, stamp_of
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -95,6 +97,9 @@ class Recorder(Participant):
         version = self.declare('software_version', '', 'software version (bag metadata and /sim/version)')
         mode = self.declare('mode', '', 'run mode (bag metadata)')
         record_clock = self.declare('record_clock', True, 'record /clock as a per-step topic')
+        self.markers_every = self.declare('markers_every_n_steps', 0,
+                                          'write /viz/markers (vehicles and cable, local ENU frame) every n-th '
+                                          'step; 0: none', lo=0)
         if not self.bag_path:
             raise ConfigError(f'{self.name}: parameter bag_path must be a directory path, got ""')
         if storage not in STORAGES:
@@ -125,6 +130,13 @@ class Recorder(Participant):
                                        T.QOS_STEP, raw=True)
         self._status_conn = self.writer.add_connection(T.STATUS, 'iac_interfaces/msg/RunStatus',
                                                        typestore=self.typestore)
+        self._state_topics = [t for t, ty, ps in specs if ps and ty == 'iac_interfaces/msg/VehicleState']
+        self._cable_topics = [t for t, ty, ps in specs if ps and ty == 'iac_interfaces/msg/CableState']
+        self._ltp = None
+        self._marker_conn = None
+        if self.markers_every and self._state_topics:
+            self._marker_conn = self.writer.add_connection(MARKER_TOPIC, 'visualization_msgs/msg/MarkerArray',
+                                                           typestore=self.typestore)
         for key, value in (('iac.scenario_name', scenario_name), ('iac.software_version', version),
                            ('iac.mode', mode)):
             if value:
@@ -147,6 +159,21 @@ class Recorder(Participant):
         for topic, buf in inputs.items():
             write(conns[topic], t_ns, canonical(buf, classes[topic]))
         self.n_written += len(inputs)
+        if self._marker_conn is not None and k % self.markers_every == 0:
+            self._write_markers(t_ns, inputs)
+
+    def _write_markers(self, t_ns, inputs):
+        """/viz/markers of step k from the step's states (a deterministic function of the recorded bytes); the
+        local ENU frame (``iac_sim.markers.FRAME_ID``) is fixed at the first vehicle's position of step 0."""
+        states = [deserialize_message(bytes(inputs[t]), self._classes[t]) for t in self._state_topics]
+        cable = (deserialize_message(bytes(inputs[self._cable_topics[0]]), self._classes[self._cable_topics[0]])
+                 if self._cable_topics else None)
+        if self._ltp is None:
+            p = states[0].position_ecef
+            self._ltp = LocalTangentPlane.at((p.x, p.y, p.z))
+        msg = to_marker_array(markers_from_messages(self._ltp, states, cable), t_ns)
+        self.writer.write(self._marker_conn, t_ns, canonical(serialize_message(msg), MarkerArray))
+        self.n_written += 1
 
     def _on_status_bytes(self, buf):
         self._write_now(self._status_conn, buf)

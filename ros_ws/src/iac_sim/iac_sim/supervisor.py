@@ -61,8 +61,14 @@ def software_version():
 
 
 def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file='', scenario_name='',
-              mode='processes', step_timeout_s=10.0, startup_timeout_s=60.0, record=True, version=None):
-    """[clock master] + specs + [recorder] for a run writing into out_dir."""
+              mode='processes', step_timeout_s=10.0, startup_timeout_s=60.0, record=True, version=None,
+              markers_every_n_steps=None):
+    """[clock master] + specs + [recorder] for a run writing into out_dir.
+
+    ``markers_every_n_steps``: the recorder writes /viz/markers (MarkerArray of the vehicles and the cable)
+    every n-th step; default: every 10th step for a scenario run, none without a scenario file (skeleton)."""
+    if markers_every_n_steps is None:
+        markers_every_n_steps = 10 if scenario_file else 0
     out_dir = Path(out_dir)
     lock = [s for s in specs if s.role != 'free']
     participants = [s.name for s in lock]
@@ -72,7 +78,8 @@ def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file
         rec = NodeSpec('recorder', 'iac_sim.recorder', {
             'bag_path': str(out_dir / 'bag'), 'storage': storage, 'topics': topics,
             'scenario_file': str(scenario_file or ''), 'scenario_name': scenario_name,
-            'software_version': version or software_version(), 'mode': mode}, [], 'recorder')
+            'software_version': version or software_version(), 'mode': mode,
+            'markers_every_n_steps': int(markers_every_n_steps)}, [], 'recorder')
         participants.append('recorder')
     master = NodeSpec('clock_master', 'iac_sim.clock_master', {
         'expected_participants': participants, 'dt_ns': int(dt_ns), 'last_step': int(last_step),
