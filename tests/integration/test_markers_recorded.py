@@ -1,4 +1,4 @@
-"""Runs record visualization_msgs/MarkerArray of the vehicles and the cable on /viz/markers (every 10th step) in
+"""Runs of every mode record visualization_msgs/MarkerArray of the vehicles and the cable on /viz/markers (every 10th step) in
 the local east-north-up frame ``iac_ltp_enu`` at the first vehicle's step-0 position, so a 3D viewer fed by
 play_bag.py shows the maneuver. Truth: the recorded vehicle states of the same steps, mapped into that frame by
 iac_sim.markers.LocalTangentPlane (checked against geodetic increments in tests/unit/test_markers.py)."""
@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from rosbags.highlevel import AnyReader
 
 from iac_sim.markers import FRAME_ID, LocalTangentPlane
@@ -17,10 +18,12 @@ EVERY = 10                 # the recorder's default for scenario runs (iac_sim.s
 POS_TOL_M = 1e-6           # float64 ENU rotation of ~6.4e6 m vectors: rounding ~1e-9 m; points are float64
 
 
-def test_markers_follow_the_recorded_states(tmp_path):
+@pytest.mark.parametrize('mode, extra', [('single', []),
+                                         ('monolithic', ['--set', 'cable.model=rigid'])])  # rigid: a fast reference
+def test_markers_follow_the_recorded_states(tmp_path, mode, extra):
     out = tmp_path / 'run'
     r = subprocess.run([sys.executable, str(ROOT / 'scripts' / 'run_sim.py'), '--scenario', 'study2_formation',
-                        '--out', str(out), '--mode', 'single', '--duration', '0.3', '--no-progress'],
+                        '--out', str(out), '--mode', mode, '--duration', '0.3', '--no-progress', *extra],
                        capture_output=True, text=True, timeout=300, env=dict(os.environ))
     assert r.returncode == 0, r.stderr[-2000:]
     states, markers = {}, {}

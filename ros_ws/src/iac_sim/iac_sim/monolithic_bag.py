@@ -29,6 +29,9 @@ import numpy as np
 from . import conversions as C
 from .builder import build, reference_run
 from .interfaces import interface_msg_dir, make_typestore
+from .markers import MARKER_TOPIC, LocalTangentPlane, markers_from_messages, to_marker_array_rosbags
+
+MARKER_TYPE = 'visualization_msgs/msg/MarkerArray'
 from .scenario import Scenario, load_scenario
 
 __all__ = ['write_bag', 'write_monolithic_bag', 'make_typestore', 'interface_msg_dir']
@@ -50,7 +53,8 @@ def _outputs_at(outputs, k):
     return SimpleNamespace(**{f: (v[k] if np.ndim(v) else v) for f, v in outputs.items()})
 
 
-def write_bag(scenario, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, **runner_kw):
+def write_bag(scenario, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, markers_every_n_steps=10,
+              **runner_kw):
     """Run the monolithic reference of ``scenario`` (Scenario, name or path) and write ``<out_dir>/<bag_name>``.
 
     Returns {'steps', 'bag', 'wall_s', 'topics', 'messages'}."""
@@ -90,6 +94,7 @@ def write_bag(scenario, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, **r
         sensors = [DistanceSensorCore(s.name, *s.between) for s in sc.sensors]
         link = b.cable_link
         co = ref.cable_outputs
+        ltp = None
         for k, t_ns in enumerate(ref.times_ns):
             write('/clock', 'rosgraph_msgs/msg/Clock', t_ns, {'clock': C.stamp(t_ns)})
             msgs = {}
@@ -102,10 +107,12 @@ def write_bag(scenario, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, **r
                     f = C.vehicle_state_fields(name, v.type, k, t_ns, x, o, v.model.mass_kg)
                 write(f'/{name}/state', 'iac_interfaces/msg/VehicleState', t_ns, f)
                 msgs[name] = C.to_rosbags(ts, 'iac_interfaces/msg/VehicleState', f)
+            cable_msg = None
             if link is not None and co:
                 out = SimpleNamespace(**{f: co[f][k] for f in co})
-                write('/cable/state', 'iac_interfaces/msg/CableState', t_ns,
-                      C.cable_state_fields(k, t_ns, 'cable', sc.cable.model, out, 0))
+                cf = C.cable_state_fields(k, t_ns, 'cable', sc.cable.model, out, 0)
+                write('/cable/state', 'iac_interfaces/msg/CableState', t_ns, cf)
+                cable_msg = C.to_rosbags(ts, 'iac_interfaces/msg/CableState', cf)
                 x_cd = ref.states[link[1]][k]
                 a_cd = ref.outputs[link[1]]['accel_ecef_mps2'][k]
                 z3, z9 = np.zeros(3), np.zeros((3, 3))
@@ -119,6 +126,14 @@ def write_bag(scenario, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, **r
             for s in sensors:
                 write(f'/sensors/{s.name}', 'iac_interfaces/msg/RelativeDistance', t_ns,
                       s.measure(k, t_ns, msgs[s.target], msgs[s.reference]))
+            if markers_every_n_steps and k % markers_every_n_steps == 0 and msgs:   # as the recorder does
+                states = list(msgs.values())
+                if ltp is None:
+                    p0 = states[0].position_ecef
+                    ltp = LocalTangentPlane.at((p0.x, p0.y, p0.z))
+                arr = to_marker_array_rosbags(markers_from_messages(ltp, states, cable_msg), int(t_ns), ts)
+                writer.write(conn(MARKER_TOPIC, MARKER_TYPE), int(t_ns), ts.serialize_cdr(arr, MARKER_TYPE))
+                n_msgs += 1
         t_end = int(ref.times_ns[-1])
         write('/sim/status', 'iac_interfaces/msg/RunStatus', t_end,
               {'stamp': C.stamp(t_end), 'state': 2, 'message': f'completed {len(ref.times_ns)} steps (monolithic)',
