@@ -27,7 +27,9 @@ DT_NS = 10_000_000                       # study 2's macro step (also of the lv_
 STEP_TIMEOUT_S = 2.0
 STOP_GRACE_S = 2.0
 # Topics that are not one message per step (status / events / metadata written at t = 0).
-NOT_PER_STEP = {'iac_interfaces/msg/RunStatus', 'std_msgs/msg/String', 'diagnostic_msgs/msg/DiagnosticArray'}
+NOT_PER_STEP = {'iac_interfaces/msg/RunStatus', 'std_msgs/msg/String', 'diagnostic_msgs/msg/DiagnosticArray',
+                # /viz/markers: every 10th step (checked against the states in test_markers_recorded.py)
+                'visualization_msgs/msg/MarkerArray'}
 
 # The bad-command plan of BadLvCommands, per lock-step k (LV rate limits: alpha 5 deg/s, mu 10 deg/s; alpha limit
 # [0, 40] deg -- iac_core's lv data): a valid bank command reachable within one 10 ms step (0.05 deg < 0.1 deg),
