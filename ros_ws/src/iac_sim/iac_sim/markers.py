@@ -152,15 +152,12 @@ def _stamp(stamp_ns):
     return stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
 
 
-def to_marker_array(specs, stamp_ns, frame_id=FRAME_ID):
-    """An rclpy visualization_msgs/MarkerArray of the specs, header stamp = sim time ``stamp_ns``."""
-    from geometry_msgs.msg import Point
-    from visualization_msgs.msg import Marker, MarkerArray
-
+def _fill_markers(specs, stamp_ns, frame_id, new_marker, point_cls):
+    """Marker objects of the specs, built by ``new_marker()`` with points of ``point_cls`` (rclpy or rosbags)."""
     sec, nsec = _stamp(stamp_ns)
-    out = MarkerArray()
+    markers = []
     for s in specs:
-        m = Marker()
+        m = new_marker()
         m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
         m.header.frame_id = frame_id
         m.ns, m.id, m.type, m.action = s.ns, int(s.id), int(s.type), ADD
@@ -170,30 +167,23 @@ def to_marker_array(specs, stamp_ns, frame_id=FRAME_ID):
         m.scale.x, m.scale.y, m.scale.z = (float(c) for c in s.scale)
         m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in s.color_rgba)
         if s.points is not None:
-            m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in s.points]
+            m.points = [point_cls(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in s.points]
         m.text = s.text
-        out.markers.append(m)
-    return out
+        markers.append(m)
+    return markers
+
+
+def to_marker_array(specs, stamp_ns, frame_id=FRAME_ID):
+    """An rclpy visualization_msgs/MarkerArray of the specs, header stamp = sim time ``stamp_ns``."""
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
+    return MarkerArray(markers=_fill_markers(specs, stamp_ns, frame_id, Marker, Point))
 
 
 def to_marker_array_rosbags(specs, stamp_ns, typestore, frame_id=FRAME_ID):
     """The same MarkerArray as a rosbags message object (for bags written without rclpy, e.g. monolithic
     mode): serialize with ``typestore.serialize_cdr(msg, 'visualization_msgs/msg/MarkerArray')``."""
-    P = typestore.types['geometry_msgs/msg/Point']
-    sec, nsec = _stamp(stamp_ns)
-    markers = []
-    for s in specs:
-        m = default_message(typestore, 'visualization_msgs/msg/Marker')
-        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
-        m.header.frame_id = frame_id
-        m.ns, m.id, m.type, m.action = s.ns, int(s.id), int(s.type), ADD
-        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(c) for c in s.position)
-        (m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
-         m.pose.orientation.w) = (float(c) for c in s.orientation_xyzw)
-        m.scale.x, m.scale.y, m.scale.z = (float(c) for c in s.scale)
-        m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in s.color_rgba)
-        if s.points is not None:
-            m.points = [P(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in s.points]
-        m.text = s.text
-        markers.append(m)
+    markers = _fill_markers(specs, stamp_ns, frame_id,
+                            lambda: default_message(typestore, 'visualization_msgs/msg/Marker'),
+                            typestore.types['geometry_msgs/msg/Point'])
     return typestore.types['visualization_msgs/msg/MarkerArray'](markers=markers)
