@@ -61,6 +61,19 @@ def _check_ends(ends):
         raise ConfigError(f'cable ends must be a CableEnds, got {type(ends).__name__}')
 
 
+def resolve_ends(model, ends):
+    """``ends``, or (None) the model's last ends: those of the last step, extrapolated to its end (cached)."""
+    if ends is None:
+        ends = model._last_ends
+        if ends is None:
+            raise StateError(f'{model.name} cable: no ends yet; call initialize(ends) first')
+        if isinstance(ends, tuple):
+            ends = ends[0].extrapolate(ends[1])
+            model._last_ends = ends
+    _check_ends(ends)
+    return ends
+
+
 def _check_dt(dt):
     if not (isinstance(dt, (int, float, np.floating, np.integer)) and np.isfinite(dt) and dt > 0):
         raise ConfigError(f'cable step dt must be a finite number > 0 s, got {dt!r}')
@@ -537,13 +550,7 @@ class LumpedMassCable(CableModel):
         return self._impedance_end(ten[1], d, l, dv, x[-1, 3:], rho[-1], wind[-1], drag)
 
     def _resolve_ends(self, ends):
-        if ends is None:
-            ends = self._last_ends
-            if isinstance(ends, tuple):
-                ends = ends[0].extrapolate(ends[1])
-                self._last_ends = ends
-        _check_ends(ends)
-        return ends
+        return resolve_ends(self, ends)
 
     def interpolation_points_ecef(self, ends=None):
         """Nodes 0..N (N+1, 3): the attachment, the interior nodes, the CD (from ``ends`` or the last

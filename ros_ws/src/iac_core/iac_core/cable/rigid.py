@@ -27,7 +27,7 @@ from ..errors import ConfigError, StateError
 from .base import (CableModel, CableOutputs, CableStepResult, EndForces, body_vector_path_ecef, cable_axis_body,
                    end_paths)
 from .drag import drag_forces_core
-from .lumped_mass import _check_dt, _check_ends, _finite, env_arrays
+from .lumped_mass import _check_dt, _check_ends, _finite, env_arrays, resolve_ends
 
 
 class RigidCable(CableModel):
@@ -181,15 +181,7 @@ class RigidCable(CableModel):
 
     # ------------------------------------------------------------------ outputs
     def _resolve_ends(self, ends):
-        if ends is None:
-            ends = self._last_ends
-            if ends is None:
-                raise StateError('rigid cable: no ends yet; call initialize(ends) first')
-            if isinstance(ends, tuple):
-                ends = ends[0].extrapolate(ends[1])
-                self._last_ends = ends
-        _check_ends(ends)
-        return ends
+        return resolve_ends(self, ends)
 
     def interpolation_points_ecef(self, ends=None):
         ends = self._resolve_ends(ends)
