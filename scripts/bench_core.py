@@ -10,11 +10,18 @@ numbers as {name: {"min_us": .., "median_us": .., ["baseline_min_us": .., ...]}}
     .venv/bin/python scripts/bench_core.py [--json FILE] [--repeat 15] [--budget 0.02] [--only TEXT]
 
 Paths: full ``Environment.sample`` (EGM96 degree 8 + USSA76) for 1 and 25 points,
-``Environment.sample_with_gradients`` for 1 and 25 points (the environment node's per-step call),
+``Environment.sample_with_gradients`` for 1 and 25 points (the environment node's per-step call; also with the
+gradients of the 3 vehicle points only),
 ``LinearizedEnvironment.sample`` (one point; 4 calls per RK4 step), ``dynamics.step`` of LV / AC / CD with a
 ``LinearizedEnvironment`` (the vehicle nodes' per-step call), the CD with an ``ImpedanceForce`` (cable end),
-the same steps with a stub environment (dynamics code alone), ``vehicle_outputs``, and the parts
-(gravity, atmosphere, geodetic conversion).
+the same steps with a stub environment (dynamics code alone), ``vehicle_outputs`` of each vehicle, the parts
+(gravity, atmosphere, geodetic conversion), and the core work of one study-2 macro step as the distributed runtime
+does it (``sample_with_gradients`` of the 25 points, then per vehicle a ``LinearizedEnvironment`` from its point,
+``vehicle_outputs`` and ``dynamics.step``).
+
+Timing note: the minimum over rounds of CPU time is the robust figure, but it still depends on the allocator's state
+(a fresh array of ~0.1 MB can cost page faults on every call, so the same code can be 2-3x slower in one process
+than in another); compare a baseline in the same process (``--baseline``), in both orders.
 """
 import os
 
@@ -23,6 +30,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # house rule (this s
 import argparse  # noqa: E402
 import importlib  # noqa: E402
 import importlib.util  # noqa: E402
+import inspect  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import statistics  # noqa: E402
@@ -139,7 +147,11 @@ def cases(P):
         ('Ussa76.sample 1 pt', lambda: env.atmosphere.sample(alt25[:1])),
         ('Ussa76.sample 50 pts', lambda: env.atmosphere.sample(np.concatenate((alt25, alt25)))),
         ('earth.geodetic_from_ecef 1 pt', lambda: earth.geodetic_from_ecef(r1[None, :])),
+        ('earth.geodetic_from_ecef 25 pts', lambda: earth.geodetic_from_ecef(pts25)),
     ]
+    if 'gradient_points' in inspect.signature(env.sample_with_gradients).parameters:     # not in older copies
+        out.insert(4, ('Environment.sample_with_gradients 25 pts, gradients of 3',
+                       lambda: env.sample_with_gradients(pts25, gradient_points=(0, 1, 2))))
     for k in ('lv', 'ac', 'cd'):
         out.append((f'dynamics.step {k} LinearizedEnvironment',
                     lambda k=k: dynamics.step(0.0, DT_S, xs[k], veh[k], cmd[k], lins[k])))
@@ -154,6 +166,20 @@ def cases(P):
                 lambda: dynamics.step(0.0, DT_S, xs['ac'], veh['ac'], cmd['ac'], env)))
     out.append(('dynamics.vehicle_outputs ac LinearizedEnvironment',
                 lambda: dynamics.vehicle_outputs(0.0, xs['ac'], veh['ac'], cmd['ac'], lins['ac'])))
+    out.append(('dynamics.vehicle_outputs lv LinearizedEnvironment',
+                lambda: dynamics.vehicle_outputs(0.0, xs['lv'], veh['lv'], cmd['lv'], lins['lv'])))
+    f_cd = imp(0.0, xs['cd'])
+    out.append(('dynamics.vehicle_outputs cd LinearizedEnvironment + force',
+                lambda: dynamics.vehicle_outputs(0.0, xs['cd'], veh['cd'], cmd['cd'], lins['cd'], f_cd)))
+    omega = env.omega_ecef_radps
+
+    def macro_step():
+        s, g = env.sample_with_gradients(pts25)
+        for i, k in enumerate(('lv', 'ac', 'cd')):           # pts25 starts with the three vehicles
+            lin = LinearizedEnvironment(s.point(i), g.point(i), xs[k][:3], omega)
+            dynamics.vehicle_outputs(0.0, xs[k], veh[k], cmd[k], lin, f_cd if k == 'cd' else None)
+            dynamics.step(0.0, DT_S, xs[k], veh[k], cmd[k], lin, imp if k == 'cd' else None)
+    out.append(('study-2 macro step: env 25 pts + 3 x (linearize, outputs, step)', macro_step))
     return out
 
 

@@ -131,6 +131,34 @@ class AeroTable:
                 w00 * a[1] + w01 * b[1] + w10 * c[1] + w11 * d[1],
                 w00 * a[2] + w01 * b[2] + w10 * c[2] + w11 * d[2], (ca or cm))
 
+    def _mach_function(self, alpha_rad, beta_rad=0.0):
+        """mach -> (CL, CD, CY, clamped) of ``coefficients(alpha_rad, mach, beta_rad)`` for one alpha and beta (a
+        glider's command over a step): the alpha interval located once, the same operations per call (so the same
+        numbers and errors)."""
+        i, wa, ca = self._locate(self._a, float(alpha_rad), 'alpha', 180.0 / math.pi, ' deg')
+        r0, r1 = self._t[i], self._t[i + 1]
+        ua = 1.0 - wa
+        beta = float(beta_rad)
+        nodes, locate, bisect_right = self._m, self._locate, bisect.bisect_right
+        lo, hi, last = nodes[0], nodes[-1], len(nodes) - 2
+
+        def at(mach):
+            x = float(mach)
+            if lo <= x <= hi:                # _locate's in-range branch, inlined
+                j = bisect_right(nodes, x) - 1
+                if j > last:
+                    j = last
+                wm = (x - nodes[j]) / (nodes[j + 1] - nodes[j])
+                cm = False
+            else:
+                j, wm, cm = locate(nodes, x, 'mach')
+            a, b, c, d = r0[j], r0[j + 1], r1[j], r1[j + 1]
+            w00, w01, w10, w11 = ua * (1.0 - wm), ua * wm, wa * (1.0 - wm), wa * wm
+            return (w00 * a[0] + w01 * b[0] + w10 * c[0] + w11 * d[0],
+                    w00 * a[1] + w01 * b[1] + w10 * c[1] + w11 * d[1],
+                    (w00 * a[2] + w01 * b[2] + w10 * c[2] + w11 * d[2]) * beta, (ca or cm))
+        return at
+
     def coefficients(self, alpha_rad, mach, beta_rad=0.0):
         cl, cd, cyb, clamped = self.lookup(alpha_rad, mach)
         return AeroCoefficients(cl, cd, cyb * float(beta_rad), clamped)

@@ -99,6 +99,8 @@ _T_B, _P_B = _layer_bases()
 #: pressure exponent g0 M0 / (R* L_M,b) of each layer (eq. 33a; 1 in place of L for the isothermal layers, which use
 #: eq. 33b)
 _EXPONENT_B = _GMR / np.where(_L_B == 0.0, 1.0, _L_B)
+#: the layer table (H_b, L_M,b, T_M,b, p_b, exponent) as rows, for one gather per evaluation
+_LAYERS = np.stack((_H_B, _L_B, _T_B, _P_B, _EXPONENT_B))
 
 # Table 8: M/M0 between 80 and 86 km geometric altitude (0.5 km steps), interpolated linearly in Z.
 _MM0_Z = np.arange(80000.0, 86000.0 + 1.0, 500.0)
@@ -193,16 +195,17 @@ class Ussa76(AtmosphereModel):
         # each branch is evaluated only if some point needs it (results are selected elementwise below)
         if n_low:
             # --- lower atmosphere (evaluated on a clipped altitude) ---
-            zl = np.minimum(z, USSA76_Z_86_M)
+            zl = z if n_low == low.size else np.minimum(z, USSA76_Z_86_M)
             h = geopotential_from_geometric(zl)
             b = np.maximum(np.searchsorted(_H_B, h, side='right') - 1, 0)        # layer index 0..6
-            hb, lb, tb, pb = _H_B[b], _L_B[b], _T_B[b], _P_B[b]
+            hb, lb, tb, pb, ex = _LAYERS[:, b]
             tm = tb + lb * (h - hb)
             iso = lb == 0.0
-            p_grad = pb * (tb / tm) ** _EXPONENT_B[b]
+            p_grad = pb * (tb / tm) ** ex
             p_low = np.where(iso, pb * np.exp(-_GMR * (h - hb) / tb), p_grad)
             rho_low = p_low * USSA76_M0 / (USSA76_R_STAR * tm)
-            t_low = tm * np.interp(zl, _MM0_Z, _MM0, left=1.0, right=_MM0[-1])
+            # M/M0 = 1 below the table (80 km): T = T_M there (tm * 1.0 == tm)
+            t_low = tm * np.interp(zl, _MM0_Z, _MM0, left=1.0, right=_MM0[-1]) if zl.max() >= _MM0_Z[0] else tm
             a_low = np.sqrt(GAMMA_AIR * USSA76_R_STAR * tm / USSA76_M0)
         if n_low < low.size:
             # --- upper atmosphere ---

@@ -64,9 +64,19 @@ class ImpedanceForce:
         k = np.asarray(self.stiffness_Npm, dtype=float).reshape(3, 3).tolist()
         c = np.asarray(self.damping_Nspm, dtype=float).reshape(3, 3).tolist()
 
+        (f00, f01, f02), (fd0, fd1, fd2), (r00, r01, r02), (v00, v01, v02), (a00, a01, a02) = f0, fd, r0, v0, a0
+        h0, h1, h2 = 0.5 * a00, 0.5 * a01, 0.5 * a02         # 0.5 a0 tau tau = ((0.5 a0) tau) tau
+        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = k
+        (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = c
+
         def f(tau_s, x):
-            dr = [x[i] - (r0[i] + v0[i] * tau_s + 0.5 * a0[i] * tau_s * tau_s) for i in range(3)]
-            dv = [x[3 + i] - (v0[i] + a0[i] * tau_s) for i in range(3)]
-            return tuple(f0[i] + fd[i] * tau_s + (k[i][0] * dr[0] + k[i][1] * dr[1] + k[i][2] * dr[2])
-                         + (c[i][0] * dv[0] + c[i][1] * dv[1] + c[i][2] * dv[2]) for i in range(3))
+            dr0 = x[0] - (r00 + v00 * tau_s + h0 * tau_s * tau_s)
+            dr1 = x[1] - (r01 + v01 * tau_s + h1 * tau_s * tau_s)
+            dr2 = x[2] - (r02 + v02 * tau_s + h2 * tau_s * tau_s)
+            dv0 = x[3] - (v00 + a00 * tau_s)
+            dv1 = x[4] - (v01 + a01 * tau_s)
+            dv2 = x[5] - (v02 + a02 * tau_s)
+            return (f00 + fd0 * tau_s + (k00 * dr0 + k01 * dr1 + k02 * dr2) + (c00 * dv0 + c01 * dv1 + c02 * dv2),
+                    f01 + fd1 * tau_s + (k10 * dr0 + k11 * dr1 + k12 * dr2) + (c10 * dv0 + c11 * dv1 + c12 * dv2),
+                    f02 + fd2 * tau_s + (k20 * dr0 + k21 * dr1 + k22 * dr2) + (c20 * dv0 + c21 * dv1 + c22 * dv2))
         return f

@@ -42,9 +42,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .aero import AeroTable
 from .constants import G0_MPS2, WGS84_A_M, WGS84_B_M, WGS84_E2
 from .coupling import ConstantForce, ImpedanceForce
-from .earth import flight_path_angles, geocentric_from_ecef
 from .errors import StateError
 
 STIFF_LIMIT = 1.0
@@ -106,83 +106,185 @@ def _wind_axes(vair, vmag, c_ne, mu):
     return xw, yw, zw, y0, z0
 
 
-def _forces(v_list, vehicle, cmd, rho, a_sound, wind, c_ne, full=False, c_bn=None):
-    """Aerodynamic + thrust force in ECEF [N] (tuple) from one point's environment; ``full``: also a dict of details.
+def _glider_coefficient_function(aero, alpha_rad, beta_rad):
+    """mach -> (CL, CD, CY, clamped) of ``aero.coefficients(alpha_rad, mach, beta_rad)`` (a glider's fixed command;
+    an ``AeroTable`` locates alpha once)."""
+    if type(aero) is AeroTable:
+        return aero._mach_function(alpha_rad, beta_rad)
 
-    Scalar code on Python floats (numpy calls on 3-vectors cost more than the arithmetic). ``c_ne``: C_ned_from_ecef
-    (3x3 array or rows of floats); ``c_bn``: rows of the aircraft's C_body_from_ned if already known (per step)."""
-    if isinstance(c_ne, np.ndarray):
-        c_ne = c_ne.tolist()
-    vair = (v_list[0] - wind[0], v_list[1] - wind[1], v_list[2] - wind[2])
-    vmag = math.sqrt(vair[0] * vair[0] + vair[1] * vair[1] + vair[2] * vair[2])
-    qs = 0.5 * rho * vmag * vmag * vehicle.reference_area_m2
-    mach = vmag / a_sound if a_sound > 0 else 0.0
+    def coefficients(mach):
+        co = aero.coefficients(alpha_rad, mach, beta_rad)
+        return co.CL, co.CD, co.CY, co.clamped
+    return coefficients
+
+
+def _coefficient_function(aero):
+    """(alpha, mach, beta) -> (CL, CD, CY, clamped) of ``aero.coefficients`` as a tuple (an ``AeroTable``'s
+    lookup directly: the same numbers without building an AeroCoefficients per call)."""
+    if type(aero) is AeroTable:
+        lookup = aero.lookup
+
+        def coefficients(alpha, mach, beta):
+            cl, cd, cyb, clamped = lookup(alpha, mach)
+            return cl, cd, cyb * float(beta), clamped
+        return coefficients
+
+    def coefficients(alpha, mach, beta):
+        co = aero.coefficients(alpha, mach, beta)
+        return co.CL, co.CD, co.CY, co.clamped
+    return coefficients
+
+
+def _force_function(vehicle, cmd, c_bn=None):
+    """force(v, rho, a_sound, wind, c_ne) -> aerodynamic + thrust force in ECEF [N] (tuple) at one point, for one
+    vehicle and one (validated, saturated) command; ``c_ne``: rows of C_ned_from_ecef, v and wind: 3 floats each.
+    ``force(..., full=True)`` -> (force, (airspeed, q S, mach, alpha, beta, CL, CD (times c_a), CY, clamped, thrust,
+    wind axes (x_w, y_w, z_w) of a moving glider or None)).
+
+    Scalar code on Python floats (numpy calls on 3-vectors cost more than the arithmetic); the per-step constants
+    (vehicle data, command, an aircraft's C_body_from_ned rows ``c_bn``, the coefficient lookup) resolved once."""
+    area = vehicle.reference_area_m2
     if vehicle.kind == 'glider':
         alpha, mu, beta = cmd.alpha_rad, cmd.mu_rad, cmd.beta_rad
-        co = vehicle.aero.coefficients(alpha, mach, beta)
-        cl, cd, cy = co.CL, co.CD, co.CY
-        if vmag > _V_MIN_MPS:
-            xw, yw, zw, y0, z0 = _wind_axes(vair, vmag, c_ne, mu)
+        coefficients = _glider_coefficient_function(vehicle.aero, alpha, beta)
+        cm, sm = math.cos(mu), math.sin(mu)
+
+        def force(v, rho, a_sound, wind, c_ne, full=False):
+            vair0, vair1, vair2 = v[0] - wind[0], v[1] - wind[1], v[2] - wind[2]
+            vmag = math.sqrt(vair0 * vair0 + vair1 * vair1 + vair2 * vair2)
+            qs = 0.5 * rho * vmag * vmag * area
+            mach = vmag / a_sound if a_sound > 0 else 0.0
+            cl, cd, cy, clamped = coefficients(mach)
+            if not vmag > _V_MIN_MPS:
+                f = (0.0, 0.0, 0.0)
+                return (f, (vmag, qs, mach, alpha, beta, cl, cd, cy, clamped, 0.0, None)) if full else f
+            # wind axes (_wind_axes, inlined)
+            xw0, xw1, xw2 = vair0 / vmag, vair1 / vmag, vair2 / vmag
+            d = c_ne[2]
+            y00, y01, y02 = d[1] * xw2 - d[2] * xw1, d[2] * xw0 - d[0] * xw2, d[0] * xw1 - d[1] * xw0
+            nrm = math.sqrt(y00 * y00 + y01 * y01 + y02 * y02)
+            if nrm > 1e-9:
+                y00, y01, y02 = y00 / nrm, y01 / nrm, y02 / nrm
+            else:                      # vertical flight: use local east as the reference
+                y00, y01, y02 = c_ne[1][0], c_ne[1][1], c_ne[1][2]
+            z00, z01, z02 = xw1 * y02 - xw2 * y01, xw2 * y00 - xw0 * y02, xw0 * y01 - xw1 * y00
+            yw0, yw1, yw2 = cm * y00 + sm * z00, cm * y01 + sm * z01, cm * y02 + sm * z02      # banked by mu
+            zw0, zw1, zw2 = -sm * y00 + cm * z00, -sm * y01 + cm * z01, -sm * y02 + cm * z02
             fx, fy, fz = -qs * cd, qs * cy, -qs * cl
-            f = (fx * xw[0] + fy * yw[0] + fz * zw[0], fx * xw[1] + fy * yw[1] + fz * zw[1],
-                 fx * xw[2] + fy * yw[2] + fz * zw[2])
-        else:
-            f = (0.0, 0.0, 0.0)
-        if not full:
-            return f
-        thrust = 0.0
-        if vmag > _V_MIN_MPS:
-            c_we = np.array((xw, yw, zw))
-            c_be = dcm_body_from_wind(alpha, beta) @ c_we
-        else:
-            c_be = np.array(c_ne)
-            xw, yw, zw = tuple(c_ne[0]), tuple(c_ne[1]), tuple(c_ne[2])
-    else:
-        if c_bn is None:
-            c_bn = _dcm_body_from_ned_rows(cmd.psi_rad, cmd.theta_rad, 0.0)
-        n0, n1, n2 = c_ne
-        b0, b1, b2 = c_bn
-        # air velocity in NED, then in body axes (C_be = C_bn C_ne)
-        vn = (n0[0] * vair[0] + n0[1] * vair[1] + n0[2] * vair[2], n1[0] * vair[0] + n1[1] * vair[1] + n1[2] * vair[2],
-              n2[0] * vair[0] + n2[1] * vair[1] + n2[2] * vair[2])
-        if vmag > _V_MIN_MPS:
-            vb0 = b0[0] * vn[0] + b0[1] * vn[1] + b0[2] * vn[2]
-            vb1 = b1[0] * vn[0] + b1[1] * vn[1] + b1[2] * vn[2]
-            vb2 = b2[0] * vn[0] + b2[1] * vn[1] + b2[2] * vn[2]
-            alpha = math.atan2(vb2, vb0)
-            beta = math.asin(max(-1.0, min(1.0, vb1 / vmag)))
-        else:
-            alpha = beta = 0.0
-        co = vehicle.aero.coefficients(alpha, mach, beta)
-        cl, cd, cy = co.CL, co.CD * cmd.c_a, co.CY
-        thrust = cmd.throttle * vehicle.propulsion.max_thrust_N(rho, mach)
+            f = (fx * xw0 + fy * yw0 + fz * zw0, fx * xw1 + fy * yw1 + fz * zw1, fx * xw2 + fy * yw2 + fz * zw2)
+            if not full:
+                return f
+            return f, (vmag, qs, mach, alpha, beta, cl, cd, cy, clamped, 0.0,
+                       ((xw0, xw1, xw2), (yw0, yw1, yw2), (zw0, zw1, zw2)))
+        return force
+
+    if c_bn is None:
+        c_bn = _dcm_body_from_ned_rows(cmd.psi_rad, cmd.theta_rad, 0.0)
+    b0, b1, b2 = c_bn
+    throttle, c_a = cmd.throttle, cmd.c_a
+    coefficients = _coefficient_function(vehicle.aero)
+    max_thrust = vehicle.propulsion.max_thrust_N
+
+    def force(v, rho, a_sound, wind, c_ne, full=False):
+        vair0, vair1, vair2 = v[0] - wind[0], v[1] - wind[1], v[2] - wind[2]
+        vmag = math.sqrt(vair0 * vair0 + vair1 * vair1 + vair2 * vair2)
+        qs = 0.5 * rho * vmag * vmag * area
+        mach = vmag / a_sound if a_sound > 0 else 0.0
+        alpha, beta = _aircraft_angles(vair0, vair1, vair2, vmag, c_ne, b0, b1, b2)
+        cl, cd, cy, clamped = coefficients(alpha, mach, beta)
+        thrust = throttle * max_thrust(rho, mach)
         # body force C_bw [-D, Y, -L] + [T, 0, 0] (C_bw of dcm_body_from_wind), then to NED (C_bn^T), ECEF (C_ne^T)
         ca, sa = math.cos(alpha), math.sin(alpha)
         cb, sb = math.cos(beta), math.sin(beta)
-        fw0, fw1, fw2 = -qs * cd, qs * cy, -qs * cl
+        fw0, fw1, fw2 = -qs * (cd * c_a), qs * cy, -qs * cl
         fb0 = ca * cb * fw0 + -ca * sb * fw1 + -sa * fw2 + thrust
         fb1 = sb * fw0 + cb * fw1
         fb2 = sa * cb * fw0 + -sa * sb * fw1 + ca * fw2
         fn0 = b0[0] * fb0 + b1[0] * fb1 + b2[0] * fb2
         fn1 = b0[1] * fb0 + b1[1] * fb1 + b2[1] * fb2
         fn2 = b0[2] * fb0 + b1[2] * fb1 + b2[2] * fb2
+        n0, n1, n2 = c_ne
         f = (n0[0] * fn0 + n1[0] * fn1 + n2[0] * fn2, n0[1] * fn0 + n1[1] * fn1 + n2[1] * fn2,
              n0[2] * fn0 + n1[2] * fn1 + n2[2] * fn2)
-        if not full:
-            return f
-        c_be = np.array(c_bn) @ np.array(c_ne)
-        c_we = dcm_body_from_wind(alpha, beta).T @ c_be
-        xw, yw, zw = tuple(c_we[0]), tuple(c_we[1]), tuple(c_we[2])
+        return (f, (vmag, qs, mach, alpha, beta, cl, cd * c_a, cy, clamped, thrust, None)) if full else f
+    return force
+
+
+def _aircraft_angles(vair0, vair1, vair2, vmag, c_ne, b0, b1, b2):
+    """(alpha, beta) of the air velocity (ECEF components) in body axes C_bn C_ne (alpha = beta = 0 at rest)."""
+    if not vmag > _V_MIN_MPS:
+        return 0.0, 0.0
+    n0, n1, n2 = c_ne
+    # air velocity in NED, then in body axes (C_be = C_bn C_ne)
+    vn0 = n0[0] * vair0 + n0[1] * vair1 + n0[2] * vair2
+    vn1 = n1[0] * vair0 + n1[1] * vair1 + n1[2] * vair2
+    vn2 = n2[0] * vair0 + n2[1] * vair1 + n2[2] * vair2
+    vb0 = b0[0] * vn0 + b0[1] * vn1 + b0[2] * vn2
+    vb1 = b1[0] * vn0 + b1[1] * vn1 + b1[2] * vn2
+    vb2 = b2[0] * vn0 + b2[1] * vn1 + b2[2] * vn2
+    return math.atan2(vb2, vb0), math.asin(max(-1.0, min(1.0, vb1 / vmag)))
+
+
+def _rows_times_rows(a, b):
+    """Rows of A B for 3x3 matrices given as rows of floats."""
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = b
+    out = []
+    for r0, r1, r2 in a:
+        out.append((r0 * b00 + r1 * b10 + r2 * b20, r0 * b01 + r1 * b11 + r2 * b21, r0 * b02 + r1 * b12 + r2 * b22))
+    return tuple(out)
+
+
+def _rows_times_vector(a, v):
+    """A v for a 3x3 matrix given as rows of floats."""
+    v0, v1, v2 = v
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
+    return (a00 * v0 + a01 * v1 + a02 * v2, a10 * v0 + a11 * v1 + a12 * v2, a20 * v0 + a21 * v1 + a22 * v2)
+
+
+def _dcm_body_from_wind_rows(alpha_rad, beta_rad):
+    """Rows of :func:`dcm_body_from_wind` as tuples of Python floats."""
+    ca, sa = math.cos(alpha_rad), math.sin(alpha_rad)
+    cb, sb = math.cos(beta_rad), math.sin(beta_rad)
+    return ((ca * cb, -ca * sb, -sa), (sb, cb, 0.0), (sa * cb, -sa * sb, ca))
+
+
+def _forces(v_list, vehicle, cmd, rho, a_sound, wind, c_ne, full=False, c_bn=None):
+    """Aerodynamic + thrust force in ECEF [N] (tuple) from one point's environment; ``full``: also a dict of details.
+
+    The force is :func:`_force_function`'s (the integrators' code). ``c_ne``: C_ned_from_ecef (3x3 array or rows of
+    floats); ``c_bn``: rows of the aircraft's C_body_from_ned if already known (per step). The details' frames
+    ``c_be`` (C_body_from_ecef) and ``c_we`` (rows x_w, y_w, z_w) are rows of Python floats."""
+    if isinstance(c_ne, np.ndarray):
+        c_ne = c_ne.tolist()
+    if not full:
+        return _force_function(vehicle, cmd, c_bn)(v_list, rho, a_sound, wind, c_ne)
+    if vehicle.kind != 'glider' and c_bn is None:
+        c_bn = _dcm_body_from_ned_rows(cmd.psi_rad, cmd.theta_rad, 0.0)
+    f, (vmag, qs, mach, alpha, beta, cl, cd, cy, clamped, thrust, axes) = _force_function(vehicle, cmd, c_bn)(
+        v_list, rho, a_sound, wind, c_ne, full=True)
+    if vehicle.kind == 'glider':
+        mu = cmd.mu_rad
+        if axes is not None:
+            c_we = axes
+            c_be = _rows_times_rows(_dcm_body_from_wind_rows(alpha, beta), c_we)
+        else:
+            c_be = c_we = tuple(tuple(row) for row in c_ne)
+    else:
+        c_be = _rows_times_rows(c_bn, c_ne)
+        c_bw = _dcm_body_from_wind_rows(alpha, beta)
+        c_we = _rows_times_rows(tuple(zip(*c_bw)), c_be)            # C_wb C_be, C_wb = C_bw^T
         if vmag > _V_MIN_MPS:
+            vair = (v_list[0] - wind[0], v_list[1] - wind[1], v_list[2] - wind[2])
             _, _, _, y0, z0 = _wind_axes(vair, vmag, c_ne, 0.0)
+            zw = c_we[2]
             mu = math.atan2(-(zw[0] * y0[0] + zw[1] * y0[1] + zw[2] * y0[2]), zw[0] * z0[0] + zw[1] * z0[1] + zw[2] * z0[2])
         else:
             mu = 0.0
     details = dict(airspeed_mps=vmag, mach=mach, dynamic_pressure_Pa=qs / vehicle.reference_area_m2,
                    alpha_rad=alpha, beta_rad=beta, mu_rad=mu, CL=cl, CD=cd, CY=cy,
                    lift_N=qs * cl, drag_N=qs * cd, side_force_N=qs * cy, thrust_N=thrust,
-                   aero_clamped=bool(co.clamped), c_be=c_be, c_we=np.array((xw, yw, zw)),
-                   f_thrust_ecef_N=(c_be[0] * thrust))
+                   aero_clamped=bool(clamped), c_be=c_be, c_we=c_we,
+                   f_thrust_ecef_N=tuple(c * thrust for c in c_be[0]))
     return f, details
 
 
@@ -232,20 +334,20 @@ def _env_point_function(env):
 
 def _accel_function(vehicle, cmd, env, f_ext):
     """acc(tau, x) -> (ax, ay, az) [m/s^2] for a state x of 6 Python floats at stage time tau, with the per-step
-    constants (mass, rotation rate, an aircraft's C_body_from_ned, the environment access, the external force's
-    form) resolved once. ``cmd`` must already be validated and saturated."""
+    constants (mass, rotation rate, the force code with an aircraft's C_body_from_ned, the environment access, the
+    external force's form) resolved once. ``cmd`` must already be validated and saturated."""
     m = vehicle.mass_kg
-    w = float(env.omega_ecef_radps[2])
+    w2 = 2.0 * float(env.omega_ecef_radps[2])
     point = _env_point_function(env)
-    c_bn = _dcm_body_from_ned_rows(cmd.psi_rad, cmd.theta_rad, 0.0) if vehicle.kind != 'glider' else None
+    force = _force_function(vehicle, cmd)
     ext = _ext_force_function(f_ext)
 
     def acc(tau, x):
         rho, a_s, wind, c_ne, g = point(x[:3])
         v = x[3:]
-        f = _forces(v, vehicle, cmd, rho, a_s, wind, c_ne, c_bn=c_bn)
-        ax = f[0] / m + g[0] + 2.0 * w * v[1]
-        ay = f[1] / m + g[1] - 2.0 * w * v[0]
+        f = force(v, rho, a_s, wind, c_ne)
+        ax = f[0] / m + g[0] + w2 * v[1]
+        ay = f[1] / m + g[1] - w2 * v[0]
         az = f[2] / m + g[2]
         if ext is None:
             return (ax, ay, az)
@@ -323,8 +425,8 @@ def is_stiff(f_ext, mass_kg, dt):
     if not isinstance(f_ext, ImpedanceForce):
         return False
     # Frobenius norms: cheap upper bounds of the spectral norms (conservative: may pick the implicit path early)
-    k = float(np.sqrt(np.sum(np.square(f_ext.stiffness_Npm))))
-    c = float(np.sqrt(np.sum(np.square(f_ext.damping_Nspm))))
+    k = math.sqrt(sum(v * v for v in np.asarray(f_ext.stiffness_Npm, dtype=float).ravel().tolist()))
+    c = math.sqrt(sum(v * v for v in np.asarray(f_ext.damping_Nspm, dtype=float).ravel().tolist()))
     return k / mass_kg * dt * dt > STIFF_LIMIT or c / mass_kg * dt > STIFF_LIMIT
 
 
@@ -359,12 +461,12 @@ def _splitting_step(t, dt, x, vehicle, cmd, env, imp):
     # N: r frozen at r0 + z[:3]; v' = non-stiff acceleration (one environment sample), RK4 in v
     r_mid = r0 + z[:3]
     rho, a_s, wind, c_ne, g = _env_point_function(env)(r_mid.tolist())
-    w = float(env.omega_ecef_radps[2])
-    c_bn = _dcm_body_from_ned_rows(cmd.psi_rad, cmd.theta_rad, 0.0) if vehicle.kind != 'glider' else None
+    w2 = 2.0 * float(env.omega_ecef_radps[2])
+    force = _force_function(vehicle, cmd)
 
     def acc(vl):
-        f = _forces(vl, vehicle, cmd, rho, a_s, wind, c_ne, c_bn=c_bn)
-        return (f[0] / m + g[0] + 2.0 * w * vl[1], f[1] / m + g[1] - 2.0 * w * vl[0], f[2] / m + g[2])
+        f = force(vl, rho, a_s, wind, c_ne)
+        return (f[0] / m + g[0] + w2 * vl[1], f[1] / m + g[1] - w2 * vl[0], f[2] / m + g[2])
 
     v = z[3:].tolist()
     k1 = acc(v)
@@ -457,53 +559,79 @@ class VehicleOutputs:
         return out
 
 
-def transport_rate_ned(lat_rad, alt_m, v_ned_mps):
-    """Rotation rate of the NED frame w.r.t. ECEF, in NED [rad/s] (Titterton & Weston, Strapdown INS, eq. 3.72)."""
+def _transport_rate_ned_floats(lat_rad, alt_m, vn_mps, ve_mps):
+    """:func:`transport_rate_ned` on Python floats -> tuple."""
     s = math.sin(lat_rad)
     w = math.sqrt(1.0 - WGS84_E2 * s * s)
     rn = WGS84_A_M / w
     rm = WGS84_A_M * (1.0 - WGS84_E2) / w ** 3
-    vn, ve = float(v_ned_mps[0]), float(v_ned_mps[1])
-    return np.array((ve / (rn + alt_m), -vn / (rm + alt_m), -ve * math.tan(lat_rad) / (rn + alt_m)))
+    return (ve_mps / (rn + alt_m), -vn_mps / (rm + alt_m), -ve_mps * math.tan(lat_rad) / (rn + alt_m))
+
+
+def transport_rate_ned(lat_rad, alt_m, v_ned_mps):
+    """Rotation rate of the NED frame w.r.t. ECEF, in NED [rad/s] (Titterton & Weston, Strapdown INS, eq. 3.72)."""
+    return np.array(_transport_rate_ned_floats(lat_rad, alt_m, float(v_ned_mps[0]), float(v_ned_mps[1])))
+
+
+def _env_output_values(env, r):
+    """(lat, lon, alt, density, speed of sound, wind (3), C_ned_from_ecef rows, gravity (3)) at one point r ((3,)
+    array) as Python floats: ``env._output_values`` if the environment has it (``LinearizedEnvironment``: its
+    expansion, the numbers of its ``sample``), else one ``env.sample``."""
+    fast = getattr(env, '_output_values', None)
+    if fast is not None:
+        return fast(r.tolist())
+    es = env.sample(r)
+    return (float(es.lat_rad[0]), float(es.lon_rad[0]), float(es.alt_m[0]), float(es.density_kgpm3[0]),
+            float(es.speed_of_sound_mps[0]), es.wind_ecef_mps[0].tolist(), np.asarray(es.dcm_ned_from_ecef[0]).tolist(),
+            es.gravity_ecef_mps2[0].tolist())
 
 
 def vehicle_outputs(t, x, vehicle, command, env, f_ext_ecef_N=None):
-    """All outputs of one vehicle (``VehicleOutputs``); ``f_ext_ecef_N``: the external force acting now [N]."""
+    """All outputs of one vehicle (``VehicleOutputs``); ``f_ext_ecef_N``: the external force acting now [N].
+
+    Scalar code on Python floats (the 3-vectors and 3x3 frames of one vehicle); arrays are built for the record."""
     cmd, saturated = vehicle.saturate_command(command)
     x = np.asarray(x, dtype=float)
-    es = env.sample(x[:3])
-    rho, a_s, wind, c_ne, g = _point(es)
-    v = x[3:]
-    f, d = _forces(v.tolist(), vehicle, cmd, rho, a_s, wind, c_ne, full=True)
-    f = np.array(f)
-    fe = np.zeros(3) if f_ext_ecef_N is None else np.asarray(f_ext_ecef_N, dtype=float).reshape(3)
+    xl = x.tolist()
+    r, v = xl[:3], xl[3:]
+    lat, lon, alt, rho, a_s, wind, c_ne, g = _env_output_values(env, x[:3])
+    f, d = _forces(v, vehicle, cmd, rho, a_s, wind, c_ne, full=True)
+    fe = [0.0, 0.0, 0.0] if f_ext_ecef_N is None else np.asarray(f_ext_ecef_N, dtype=float).reshape(3).tolist()
     m = vehicle.mass_kg
-    w = env.omega_ecef_radps
-    acc = (f + fe) / m + g - 2.0 * np.array(_cross(np.asarray(w, dtype=float).tolist(), v.tolist()))
-    lat_gc, lon_gc, rad = geocentric_from_ecef(x[:3])
+    wv = _cross(np.asarray(env.omega_ecef_radps, dtype=float).tolist(), v)
+    ft = [f[0] + fe[0], f[1] + fe[1], f[2] + fe[2]]
+    acc = [ft[i] / m + g[i] - 2.0 * wv[i] for i in range(3)]
+    # geocentric latitude and radius (earth.geocentric_from_ecef); ellipsoid radius there
+    rad = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    lat_gc = math.atan2(r[2], math.hypot(r[0], r[1]))
     r_ell = WGS84_A_M * WGS84_B_M / math.hypot(WGS84_B_M * math.cos(lat_gc), WGS84_A_M * math.sin(lat_gc))
-    v_ned = c_ne @ v
-    gamma, chi = flight_path_angles(v_ned)
-    n = (f + fe) / (m * G0_MPS2)
-    n_w = d['c_we'] @ n
-    c_be = d['c_be']
-    c_bn = c_be @ c_ne.T
-    psi, theta, phi = euler_from_dcm_body_from_ned(c_bn)
+    v_ned = _rows_times_vector(c_ne, v)
+    gamma = math.atan2(-v_ned[2], math.hypot(v_ned[0], v_ned[1]))         # earth.flight_path_angles
+    chi = math.atan2(v_ned[1], v_ned[0])
+    mg = m * G0_MPS2
+    n = [ft[0] / mg, ft[1] / mg, ft[2] / mg]
+    c_be, c_we = d['c_be'], d['c_we']
+    n_w = _rows_times_vector(c_we, n)
+    c_bn = _rows_times_rows(c_be, tuple(zip(*c_ne)))                      # C_be C_ne^T
+    psi = math.atan2(c_bn[0][1], c_bn[0][0])                              # euler_from_dcm_body_from_ned
+    theta = -math.asin(max(-1.0, min(1.0, c_bn[0][2])))
+    phi = math.atan2(c_bn[1][2], c_bn[2][2])
     if getattr(env, 'flat_earth_origin', None) is None:
-        omega_b = c_bn @ transport_rate_ned(float(es.lat_rad[0]), float(es.alt_m[0]), v_ned)
+        omega_b = _rows_times_vector(c_bn, _transport_rate_ned_floats(lat, alt, v_ned[0], v_ned[1]))
     else:
-        omega_b = np.zeros(3)
+        omega_b = (0.0, 0.0, 0.0)
     return VehicleOutputs(
-        t_s=float(t), lat_geodetic_rad=float(es.lat_rad[0]), lon_rad=float(es.lon_rad[0]),
-        alt_geodetic_m=float(es.alt_m[0]), lat_geocentric_rad=float(lat_gc), radius_geocentric_m=float(rad),
-        alt_geocentric_m=float(rad - r_ell), r_ecef_m=x[:3].copy(), v_ecef_mps=v.copy(), v_ned_mps=v_ned,
-        ground_speed_mps=float(np.linalg.norm(v)), gamma_rad=float(gamma), chi_rad=float(chi),
+        t_s=float(t), lat_geodetic_rad=lat, lon_rad=lon, alt_geodetic_m=alt, lat_geocentric_rad=lat_gc,
+        radius_geocentric_m=rad, alt_geocentric_m=rad - r_ell, r_ecef_m=x[:3].copy(), v_ecef_mps=x[3:].copy(),
+        v_ned_mps=np.array(v_ned), ground_speed_mps=math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]),
+        gamma_rad=gamma, chi_rad=chi,
         airspeed_mps=d['airspeed_mps'], mach=d['mach'], dynamic_pressure_Pa=d['dynamic_pressure_Pa'],
         density_kgpm3=rho, alpha_rad=d['alpha_rad'], beta_rad=d['beta_rad'], mu_rad=d['mu_rad'],
         CL=d['CL'], CD=d['CD'], CY=d['CY'], lift_N=d['lift_N'], drag_N=d['drag_N'], side_force_N=d['side_force_N'],
-        thrust_N=d['thrust_N'], f_aero_thrust_ecef_N=f, f_ext_ecef_N=fe, accel_ecef_mps2=acc,
-        load_factor_wind=n_w, load_factor_body=c_be @ n, load_factor=float(-n_w[2]),
-        load_factor_total=float(np.linalg.norm(n)), aero_clamped=d['aero_clamped'],
+        thrust_N=d['thrust_N'], f_aero_thrust_ecef_N=np.array(f), f_ext_ecef_N=np.array(fe),
+        accel_ecef_mps2=np.array(acc),
+        load_factor_wind=np.array(n_w), load_factor_body=np.array(_rows_times_vector(c_be, n)), load_factor=-n_w[2],
+        load_factor_total=math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]), aero_clamped=d['aero_clamped'],
         command_saturated=bool(saturated), psi_rad=psi, theta_rad=theta, phi_rad=phi,
-        dcm_body_from_ecef=c_be, omega_body_radps=omega_b,
+        dcm_body_from_ecef=np.array(c_be), omega_body_radps=np.array(omega_b),
         throttle=float(getattr(cmd, 'throttle', 0.0)), c_a=float(getattr(cmd, 'c_a', 1.0)))

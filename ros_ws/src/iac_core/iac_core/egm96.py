@@ -34,6 +34,7 @@ beyond degree ~1000, which is far outside this project's use.
 """
 import math
 import re
+import threading
 
 import numpy as np
 
@@ -124,14 +125,19 @@ class SphericalHarmonics:
         mask = n > m
         self._a = np.where(mask, a_nm, 0.0)
         self._b = np.where(mask & (n >= m + 2), b_nm, 0.0)
-        self._a_rows = [self._a[k, :k, None] for k in range(big + 1)]     # (k, 1) factor columns of degree k
-        self._b_rows = [self._b[k, :k, None] for k in range(big + 1)]
+        # T_nm (m <= n <= big) in triangular storage: row n (n + 1) / 2 + m of a (ntri, points) array
+        self._off = off = [k * (k + 1) // 2 for k in range(big + 2)]
+        self._ntri = off[big + 1]
+        self._tri_diag = np.array([off[k] + k for k in range(big + 1)])
+        # the recursion factors A and -B of degrees 1..big, columns m = 0..k-1 each, stacked (degree k from row
+        # k (k - 1) / 2): (2, ntri - big - 1, 1); -B because x - y = x + (-y)
+        self._ab_stack = np.stack((np.concatenate([self._a[k, :k] for k in range(1, big + 1)]),
+                                   np.concatenate([-self._b[k, :k] for k in range(1, big + 1)])))[:, :, None]
         mm = np.arange(big + 1, dtype=float)
         with np.errstate(divide='ignore', invalid='ignore'):
             s_m = np.sqrt((2 * mm + 1) / (2 * mm))
         s_m[1] *= math.sqrt(2.0)
         self._s = s_m
-        self._diag0 = np.arange(big + 1)
         # acceleration factors over (n, m), n, m in 0..nmax
         n = np.arange(nmax + 1, dtype=float)[:, None]
         m = np.arange(nmax + 1, dtype=float)[None, :]
@@ -160,34 +166,81 @@ class SphericalHarmonics:
         forms = np.stack((forms.real, -forms.imag), axis=-1).reshape(3, 2 * size)
         self._used = np.flatnonzero(np.any(forms != 0.0, axis=0))      # skip the structurally zero entries
         self._forms = np.ascontiguousarray(forms[:, self._used])
+        # entry u = 2 (n (big+1) + m) + (0 | 1) of the used list = T_nm (triangular row) times Re | Im Q_mm
+        n_u, rem = np.divmod(self._used, 2 * (big + 1))
+        m_u, reim_u = np.divmod(rem, 2)
+        self._used_t = np.array([off[i] + j for i, j in zip(n_u.tolist(), m_u.tolist())], dtype=np.intp)
+        self._used_q = (2 * m_u + reim_u).astype(np.intp)
+        self._tls = threading.local()
+
+    #: Largest batch whose scratch arrays are kept between calls (per thread; see ``_scratch``).
+    SCRATCH_MAX_POINTS = 1024
+
+    def _scratch(self, npts):
+        """Scratch arrays for npts points and the views of them the recursion uses, kept per thread for the last
+        few batch sizes: (T, Q_mm, (za, rho2), the factors (A za, -B rho2), the used entries, a second such array,
+        per degree k >= 2 (A_k za, T_k-1, -B_k rho2, T_k-2 (extended), a row buffer, T_k)).
+
+        Fresh arrays of this size (~0.1 MB each for the environment node's 175 points) can come from the allocator
+        as new pages on every call, depending on its state, and their page faults then cost more than the arithmetic
+        (measured: 430 instead of 140 us per call); the values never outlive a call. The precomputed views save the
+        slicing (a third of the cost for one point)."""
+        cache = getattr(self._tls, 'cache', None)
+        if cache is None:
+            cache = self._tls.cache = {}
+        w = cache.get(npts)
+        if w is None:
+            big, off = self._big, self._off
+            t = np.empty((self._ntri, npts))
+            zr = np.empty((2, 1, npts))
+            fab = np.empty((2, self._ab_stack.shape[1], npts))
+            row = np.empty((big, npts))
+            loop = []
+            for k in range(2, big + 1):
+                p1, p2, o = off[k - 1], off[k - 2], off[k]       # degree k's factors are rows p1.. (as T_k-1's)
+                loop.append((fab[0, p1:p1 + k], t[p1:p1 + k], fab[1, p1:p1 + k], t[p2:p2 + k], row[:k], t[o:o + k]))
+            k = self._used_t.size
+            w = (t, np.empty((big + 1, 2, npts)), zr, fab, np.empty((npts, k)), np.empty((npts, k)), tuple(loop))
+            if npts <= self.SCRATCH_MAX_POINTS:
+                if len(cache) >= 4:
+                    cache.clear()
+                cache[npts] = w
+        return w
 
     def gravitation(self, r_ecef_m):
         """Gravitational acceleration [m/s^2] at r_ecef_m (..., 3) (Earth-fixed frame of the coefficients)."""
         r_in = np.asarray(r_ecef_m, dtype=float)
         shape = r_in.shape
         r = r_in.reshape(-1, 3)
-        big = self._big
+        npts = r.shape[0]
         x, y, z = r[:, 0], r[:, 1], r[:, 2]
         r2 = x * x + y * y + z * z
         a = self.a_m
-        xa, ya, za, rho2 = x * a / r2, y * a / r2, z * a / r2, a * a / r2
-        npts = r.shape[0]
-        # Q_nm = Q_mm T_nm: the column recursion acts on the real factor T (T_mm = 1), points on the last axis
-        t = np.zeros((big + 1, big + 1, npts))
-        t[self._diag0, self._diag0] = 1.0
-        a_rows, b_rows = self._a_rows, self._b_rows
-        t[1, 0] = a_rows[1][0] * za * t[0, 0]   # columns m = 0..k-1 at degree k: T_km = A za T_k-1,m - B rho2 T_k-2,m
-        for k in range(2, big + 1):
-            t[k, :k] = a_rows[k] * za * t[k - 1, :k] - b_rows[k] * rho2 * t[k - 2, :k]
+        t, qmm, zr, fab, used, tmp, loop = self._scratch(npts)
+        xa, ya = x * a / r2, y * a / r2
+        np.divide(z * a, r2, out=zr[0, 0])                # za
+        np.divide(a * a, r2, out=zr[1, 0])                # rho2
+        # Q_nm = Q_mm T_nm: the column recursion acts on the real factor T (T_mm = 1), points on the last axis;
+        # T_nm for m <= n in triangular storage (row off[n] + m), degree k's columns m = 0..k-1:
+        # T_km = (A_km za) T_k-1,m + (-B_km rho2) T_k-2,m. The row-(k-2) slice of length k ends on the first entry
+        # of row k-1 (T_k-2,k-1 does not exist), where B_k,k-1 = 0: the term is a signed zero, as the zero T_k-2,k-1
+        # of a full square array would give.
+        np.multiply(self._ab_stack, zr, out=fab)
+        t[self._tri_diag] = 1.0
+        np.multiply(fab[0, 0], t[0], out=t[1])
+        multiply, add = np.multiply, np.add
+        for fa, t1, fb, t2, rw, tk in loop:
+            multiply(fa, t1, out=tk)
+            multiply(fb, t2, out=rw)
+            add(tk, rw, out=tk)
         # sectorals Q_mm = prod_{j <= m} (s_j (xa + i ya)) Q_00 as (Re, Im) = (Vbar_mm, Wbar_mm)
         q00 = a / np.sqrt(r2)
-        qmm = np.empty((big + 1, 2, npts))
         qmm[0, 0], qmm[0, 1] = q00, 0.0
         sect = np.cumprod(self._s[1:, None] * (xa + 1j * ya)[None, :], axis=0) * q00[None, :]
         qmm[1:, 0], qmm[1:, 1] = sect.real, sect.imag
-        q = t[:, :, None, :] * qmm[None, :, :, :]                   # q[n, m, Re | Im, point]
-        # one product-and-sum per point over the used (Re Q, Im Q) entries; einsum over a C-contiguous (point, entry)
-        # array sums each point in the same order whatever the batch size
-        used = np.ascontiguousarray(np.take(q.reshape(-1, npts), self._used, axis=0).T)
+        # the used (Re Q_nm, Im Q_nm) = T_nm (Re | Im Q_mm) as one C-contiguous (point, entry) array, then one
+        # product-and-sum per point; einsum over that layout sums each point in the same order whatever the batch size
+        np.take(t.T, self._used_t, axis=1, out=used)
+        used *= np.take(qmm.reshape(-1, npts).T, self._used_q, axis=1, out=tmp)
         out = np.einsum('pk,ck->pc', used, self._forms)
         return out.reshape(shape)

@@ -47,8 +47,8 @@ class EnvSample:
         return int(self.alt_m.shape[0])
 
     def point(self, i):
-        """The i-th point as an EnvSample of length 1."""
-        return EnvSample(*(np.asarray(getattr(self, f))[i:i + 1] for f in self.__dataclass_fields__))
+        """The i-th point as an EnvSample of length 1 (a sample of one point is its own point 0)."""
+        return _point_of(self, i)
 
 
 #: Central-difference step for the gravity gradient [m]. Truncation error ~ (h/r)^2 ~ 2.5e-12 relative for
@@ -62,6 +62,15 @@ GRAVITY_GRADIENT_STEP_M = 10.0
 #: difference returns the mean of the two one-sided slopes; at the ends of the model's range
 #: (-5 km, 1000 km) it becomes one-sided.
 ATMOSPHERE_DERIVATIVE_STEP_M = 1.0
+_STEPS_CACHE = {}
+
+
+def _gradient_steps(h):
+    """The 6 displacements +h e_j, -h e_j (6, 3) of the central differences (built once per step size)."""
+    steps = _STEPS_CACHE.get(h)
+    if steps is None:
+        steps = _STEPS_CACHE[h] = np.concatenate((np.eye(3) * h, -np.eye(3) * h))
+    return steps
 
 
 @dataclass(frozen=True)
@@ -83,8 +92,16 @@ class EnvGradients:
         return int(self.d_temperature_d_alt_Kpm.shape[0])
 
     def point(self, i):
-        """The i-th point as an EnvGradients of length 1."""
-        return EnvGradients(*(np.asarray(getattr(self, f))[i:i + 1] for f in self.__dataclass_fields__))
+        """The i-th point as an EnvGradients of length 1 (gradients of one point are their own point 0)."""
+        return _point_of(self, i)
+
+
+def _point_of(record, i):
+    """The i-th point of an EnvSample / EnvGradients as a record of length 1 (views of its arrays)."""
+    names = record.__dataclass_fields__
+    if i == 0 and all(type(getattr(record, f)) is np.ndarray and getattr(record, f).shape[:1] == (1,) for f in names):
+        return record               # frozen record of one point: slicing would give views of the same data
+    return type(record)(*(np.asarray(getattr(record, f))[i:i + 1] for f in names))
 
 
 _ATM_FIELDS = ('temperature_K', 'pressure_Pa', 'density_kgpm3', 'speed_of_sound_mps', 'dynamic_viscosity_Pas')
@@ -163,7 +180,7 @@ class Environment:
         atm = self.atmosphere.sample(frame[2])          # first: its RangeError is the message for a bad point
         return self._assemble(r, frame, self.gravity.gravitation_ecef(r), atm, r.shape[0])
 
-    def sample_with_gradients(self, r_ecef_m):
+    def sample_with_gradients(self, r_ecef_m, gradient_points=None):
         """(EnvSample, EnvGradients) at points r_ecef_m (N, 3) or (3,).
 
         Gravity gradient: central differences of the gravity model with step
@@ -171,32 +188,65 @@ class Environment:
         (d/dr of -w x (w x r) = diag(w^2, w^2, 0)).
         Atmosphere: central differences in altitude with step ``ATMOSPHERE_DERIVATIVE_STEP_M``, one-sided
         where a step would leave the model's range (``z_min_m``/``z_max_m`` of the model, if it has them).
-        Cost: one vectorized gravitation call for the 7N points (r and its 6N perturbations) and one atmosphere call
-        for the 3N altitudes; each point's values do not depend on the batch, so the EnvSample equals ``sample(r)``.
+        ``gradient_points``: indices (or a boolean mask of length N) of the points whose gradients are needed;
+        None: every point. The EnvGradients still has N entries; the other points' are NaN and cost nothing, the
+        listed points' equal those of a call without ``gradient_points``.
+        Cost: one vectorized gravitation call for the N + 6M points (r and the 6 perturbations of each of the M
+        gradient points) and one atmosphere call for the N + 2M altitudes; each point's values do not depend on the
+        batch, so the EnvSample equals ``sample(r)``.
         """
         r = np.atleast_2d(np.asarray(r_ecef_m, dtype=float))
         n = r.shape[0]
+        sel = None if gradient_points is None else _point_indices(gradient_points, n)
         frame = self.local_frame(r)
         alt = frame[2]
+        alt_g = alt if sel is None else alt[sel]
+        m = alt_g.shape[0]
         dz = ATMOSPHERE_DERIVATIVE_STEP_M
         lo_lim = getattr(self.atmosphere, 'z_min_m', -np.inf)
         hi_lim = getattr(self.atmosphere, 'z_max_m', np.inf)
-        z_lo = np.maximum(alt - dz, lo_lim)
-        z_hi = np.minimum(alt + dz, hi_lim)
+        z_lo = np.maximum(alt_g - dz, lo_lim)
+        z_hi = np.minimum(alt_g + dz, hi_lim)
         atm = self.atmosphere.sample(np.concatenate((alt, z_lo, z_hi)))     # (RangeError first, as in sample)
         span = z_hi - z_lo
-        ders = [(getattr(atm, f)[2 * n:] - getattr(atm, f)[n:2 * n]) / span for f in _ATM_FIELDS]
+        fields = np.stack([getattr(atm, f) for f in _ATM_FIELDS])             # (5, N + 2M)
+        ders = (fields[:, n + m:] - fields[:, n:n + m]) / span
         h = GRAVITY_GRADIENT_STEP_M
-        steps = np.concatenate((np.eye(3) * h, -np.eye(3) * h))               # (6, 3)
-        pts = np.concatenate((r, (r[:, None, :] + steps[None, :, :]).reshape(-1, 3)))
+        steps = _gradient_steps(h)                                              # (6, 3)
+        r_g = r if sel is None else r[sel]
+        pts = np.concatenate((r, (r_g[:, None, :] + steps[None, :, :]).reshape(-1, 3)))
         g_all = self.gravity.gravitation_ecef(pts)
         grav = g_all[:n]
-        gp = g_all[n:].reshape(n, 6, 3)
+        gp = g_all[n:].reshape(m, 6, 3)
         # column j of the Jacobian: (g(r + h e_j) - g(r - h e_j)) / 2h  -> G[n, i, j]
         grad = np.transpose((gp[:, :3, :] - gp[:, 3:, :]) / (2.0 * h), (0, 2, 1))
         w2 = self.omega_ecef_radps[2] ** 2 if self.earth_rotation else 0.0
         grad_g = grad + np.diag([w2, w2, 0.0])[None, :, :]
+        if sel is not None:                             # N entries, NaN where no gradient was asked for
+            full = np.full((2, n, 3, 3), np.nan)
+            full[0, sel], full[1, sel] = grad, grad_g
+            grad, grad_g = full[0], full[1]
+            d_full = np.full((len(_ATM_FIELDS), n), np.nan)
+            d_full[:, sel] = ders
+            ders = d_full
         return self._assemble(r, frame, grav, atm, n), EnvGradients(grad, grad_g, *ders)
+
+
+def _point_indices(points, n):
+    """Indices (or a boolean mask of length n) -> integer index array into n points (ConfigError otherwise)."""
+    p = np.asarray(points)
+    if p.dtype == bool:
+        if p.shape != (n,):
+            raise ConfigError(f'gradient_points: a boolean mask must have {n} entries, got shape {p.shape}')
+        return np.flatnonzero(p)
+    if p.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    if p.dtype.kind not in 'iu':
+        raise ConfigError(f'gradient_points must be point indices or a boolean mask, got {points!r}')
+    p = p.astype(np.intp).reshape(-1)
+    if p.min() < 0 or p.max() >= n:
+        raise ConfigError(f'gradient_points must be indices in [0, {n}), got {p.tolist()}')
+    return p
 
 
 #: Order of the scalar outputs of the first-order expansion (LinearizedEnvironment): geodetic lat, lon, alt,
@@ -256,37 +306,53 @@ class LinearizedEnvironment:
         self.gradients = gradients
         self.r_ref_ecef_m = r_ref
         self.omega_ecef_radps = w
-        self.earth_rotation = bool(np.any(w != 0.0)) if earth_rotation is None else bool(earth_rotation)
+        wl = w.tolist()
+        self.earth_rotation = (wl[0] != 0.0 or wl[1] != 0.0 or wl[2] != 0.0) if earth_rotation is None \
+            else bool(earth_rotation)
         self.max_displacement_m = float(max_displacement_m)
-        c = np.array(sample.dcm_ned_from_ecef, dtype=float).reshape(3, 3)
-        self._c = c
+        cl = np.asarray(sample.dcm_ned_from_ecef, dtype=float).reshape(3, 3).tolist()
         lat0 = float(sample.lat_rad[0])
         h0 = float(sample.alt_m[0])
         s = math.sin(lat0)
         wq = math.sqrt(1.0 - WGS84_E2 * s * s)
-        self._rm = WGS84_A_M * (1.0 - WGS84_E2) / wq**3 + h0
-        self._rn = (WGS84_A_M / wq + h0) * math.cos(lat0)
+        self._rm = rm = WGS84_A_M * (1.0 - WGS84_E2) / wq**3 + h0
+        self._rn = rn = (WGS84_A_M / wq + h0) * math.cos(lat0)
         g = gradients
-        base = np.empty(_LIN_SIZE)
-        base[_LIN_LAT], base[_LIN_LON], base[_LIN_ALT] = lat0, float(sample.lon_rad[0]), h0
-        base[_LIN_GRAV:_LIN_GRAV + 3] = np.asarray(sample.gravitation_ecef_mps2, dtype=float).reshape(3)
-        base[_LIN_GRAVITY:_LIN_GRAVITY + 3] = np.asarray(sample.gravity_ecef_mps2, dtype=float).reshape(3)
-        base[_LIN_ATM:] = [float(getattr(sample, f)[0]) for f in _ATM_FIELDS]
-        d_alt = np.array([float(getattr(g, f)[0]) for f in _ATM_GRADIENT_FIELDS])
-        jac = np.empty((3, _LIN_SIZE))                   # jac[j, k] = d X_k / d r_j
-        jac[:, _LIN_LAT] = c[0] / self._rm               # d lat = d_north / (R_M + h)
-        jac[:, _LIN_LON] = c[1] / self._rn               # d lon = d_east / ((R_N + h) cos lat)
-        jac[:, _LIN_ALT] = -c[2]                         # d alt = -d_down
-        jac[:, _LIN_GRAV:_LIN_GRAV + 3] = np.asarray(g.gravitation_gradient_ecef_ps2, dtype=float).reshape(3, 3).T
-        jac[:, _LIN_GRAVITY:_LIN_GRAVITY + 3] = np.asarray(g.gravity_gradient_ecef_ps2, dtype=float).reshape(3, 3).T
-        jac[:, _LIN_ATM:] = -c[2][:, None] * d_alt[None, :]
-        self._base, self._jac = base, jac
-        # Python-float copies for the one-point path and dynamics' per-stage evaluation
-        self._base_l = base.tolist()
-        self._jac_l = jac.tolist()
-        self._wind = np.array(sample.wind_ecef_mps, dtype=float).reshape(1, 3)
-        self._c_rows = c.tolist()
-        self._wind_l = self._wind[0].tolist()
+        # base[k] = X_k,ref (column order _LIN_*); jac[j][k] = d X_k / d r_j; built on Python floats (the one-point
+        # path and dynamics' per-stage evaluation use these lists), the arrays of the vectorized path from them on
+        # first use (_arrays)
+        base = [lat0, float(sample.lon_rad[0]), h0]
+        base += np.asarray(sample.gravitation_ecef_mps2, dtype=float).reshape(3).tolist()
+        base += np.asarray(sample.gravity_ecef_mps2, dtype=float).reshape(3).tolist()
+        base += [float(getattr(sample, f)[0]) for f in _ATM_FIELDS]
+        d_alt = [float(getattr(g, f)[0]) for f in _ATM_GRADIENT_FIELDS]
+        gr = np.asarray(g.gravitation_gradient_ecef_ps2, dtype=float).reshape(3, 3).tolist()
+        gg = np.asarray(g.gravity_gradient_ecef_ps2, dtype=float).reshape(3, 3).tolist()
+        jac = []
+        for j in range(3):
+            down = -cl[2][j]
+            jac.append([cl[0][j] / rm,                 # d lat = d_north / (R_M + h)
+                        cl[1][j] / rn,                 # d lon = d_east / ((R_N + h) cos lat)
+                        down,                          # d alt = -d_down
+                        gr[0][j], gr[1][j], gr[2][j], gg[0][j], gg[1][j], gg[2][j]]
+                       + [down * da for da in d_alt])
+        self._base_l, self._jac_l = base, jac
+        # (X_ref, dX/dr_0, dX/dr_1, dX/dr_2) of density, speed of sound and the gravity components (_point_values)
+        self._pv = tuple((base[k], jac[0][k], jac[1][k], jac[2][k]) for k in (
+            _LIN_ATM + 2, _LIN_ATM + 3, _LIN_GRAVITY, _LIN_GRAVITY + 1, _LIN_GRAVITY + 2))
+        self._r_ref_l = r_ref.tolist()
+        self._c_rows = cl
+        self._wind_l = np.asarray(sample.wind_ecef_mps, dtype=float).reshape(3).tolist()
+        self._array_cache = None
+
+    def _arrays(self):
+        """(base (14,), jac (3, 14), C_ned_from_ecef (3, 3), wind (1, 3)) as arrays for the vectorized path, built
+        from the float tables on first use (the per-stage and output paths of ``dynamics`` need none of them)."""
+        a = self._array_cache
+        if a is None:
+            a = self._array_cache = (np.array(self._base_l), np.array(self._jac_l), np.array(self._c_rows),
+                                     np.array([self._wind_l]))
+        return a
 
     def _distance_error(self, bad):
         return RangeError(f'LinearizedEnvironment: |r - r_ref| = {float(bad)!r} m outside the allowed range '
@@ -304,7 +370,7 @@ class LinearizedEnvironment:
         """The 14 expanded outputs at points r -> array (M, 14) (column order ``_LIN_*``)."""
         r = np.asarray(r_ecef_m, dtype=float)
         if r.shape == (3,) or r.shape == (1, 3):           # one point: Python floats, same operations
-            rr = self.r_ref_ecef_m.tolist()
+            rr = self._r_ref_l
             x, y, z = r.reshape(3).tolist()
             d0, d1, d2 = x - rr[0], y - rr[1], z - rr[2]
             dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
@@ -314,41 +380,48 @@ class LinearizedEnvironment:
             return np.array([[b + (a0 * d0 + a1 * d1 + a2 * d2)
                               for b, a0, a1, a2 in zip(self._base_l, j0, j1, j2)]])
         d = self._displacement(r)
-        j = self._jac
-        return self._base + (d[:, 0:1] * j[0] + d[:, 1:2] * j[1] + d[:, 2:3] * j[2])
+        base, j = self._arrays()[:2]
+        return base + (d[:, 0:1] * j[0] + d[:, 1:2] * j[1] + d[:, 2:3] * j[2])
 
     def _point_values(self, r):
         """(density, speed of sound, wind (3), dcm rows (3x3), gravity (3)) at one point r (3 floats) as Python
         floats: the per-stage environment of ``dynamics`` (same expansion and operations as ``sample``)."""
-        rr = self.r_ref_ecef_m.tolist()
+        rr = self._r_ref_l
         d0, d1, d2 = r[0] - rr[0], r[1] - rr[1], r[2] - rr[2]
         dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         if not dist <= self.max_displacement_m:
             raise self._distance_error(dist)
-        b = self._base_l
+        (b, a0, a1, a2), (c, e0, e1, e2), (g0, h0, h1, h2), (g1, i0, i1, i2), (g2, k0, k1, k2) = self._pv
+        return (b + (a0 * d0 + a1 * d1 + a2 * d2), c + (e0 * d0 + e1 * d1 + e2 * d2), self._wind_l, self._c_rows,
+                (g0 + (h0 * d0 + h1 * d1 + h2 * d2), g1 + (i0 * d0 + i1 * d1 + i2 * d2),
+                 g2 + (k0 * d0 + k1 * d1 + k2 * d2)))
+
+    def _output_values(self, r):
+        """(lat, lon, alt, density, speed of sound, wind (3), dcm rows (3x3), gravity (3)) at one point r (3 floats)
+        as Python floats: what ``dynamics.vehicle_outputs`` reads (same expansion and operations as ``sample``)."""
+        rr = self._r_ref_l
+        d0, d1, d2 = r[0] - rr[0], r[1] - rr[1], r[2] - rr[2]
+        dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if not dist <= self.max_displacement_m:
+            raise self._distance_error(dist)
         j0, j1, j2 = self._jac_l
-        k = _LIN_ATM + 2
-        rho = b[k] + (j0[k] * d0 + j1[k] * d1 + j2[k] * d2)
-        k = _LIN_ATM + 3
-        a_s = b[k] + (j0[k] * d0 + j1[k] * d1 + j2[k] * d2)
-        k = _LIN_GRAVITY
-        g = (b[k] + (j0[k] * d0 + j1[k] * d1 + j2[k] * d2),
-             b[k + 1] + (j0[k + 1] * d0 + j1[k + 1] * d1 + j2[k + 1] * d2),
-             b[k + 2] + (j0[k + 2] * d0 + j1[k + 2] * d1 + j2[k + 2] * d2))
-        return rho, a_s, self._wind_l, self._c_rows, g
+        v = [b + (a0 * d0 + a1 * d1 + a2 * d2) for b, a0, a1, a2 in zip(self._base_l, j0, j1, j2)]
+        return (v[_LIN_LAT], v[_LIN_LON], v[_LIN_ALT], v[_LIN_ATM + 2], v[_LIN_ATM + 3], self._wind_l, self._c_rows,
+                v[_LIN_GRAVITY:_LIN_GRAVITY + 3])
 
     def local_frame(self, r_ecef_m):
         """(lat [rad], lon [rad], alt [m], C_ned_from_ecef) at points r (M, 3), linearized."""
         out = self._expand(r_ecef_m)
         return (out[:, _LIN_LAT], out[:, _LIN_LON], out[:, _LIN_ALT],
-                self._c[None, :, :].repeat(out.shape[0], axis=0))
+                self._arrays()[2][None, :, :].repeat(out.shape[0], axis=0))
 
     def sample(self, r_ecef_m):
         """EnvSample at points r_ecef_m (M, 3) or (3,) from the first-order expansion."""
         out = self._expand(r_ecef_m)
         m = out.shape[0]
+        _, _, c, wind = self._arrays()
         return EnvSample(out[:, _LIN_LAT], out[:, _LIN_LON], out[:, _LIN_ALT],
-                         self._c[None, :, :].repeat(m, axis=0), out[:, _LIN_GRAV:_LIN_GRAV + 3],
+                         c[None, :, :].repeat(m, axis=0), out[:, _LIN_GRAV:_LIN_GRAV + 3],
                          out[:, _LIN_GRAVITY:_LIN_GRAVITY + 3], out[:, _LIN_ATM], out[:, _LIN_ATM + 1],
                          out[:, _LIN_ATM + 2], out[:, _LIN_ATM + 3], out[:, _LIN_ATM + 4],
-                         self._wind.repeat(m, axis=0))
+                         wind.repeat(m, axis=0))

@@ -119,7 +119,8 @@ class Egm96Gravity(GravityModel):
     ``n m C S`` format to any degree. GM = 3.986004415e14 m^3/s^2, a = 6378136.3 m (EGM96's own
     constants; WGS84's GM belongs to the ellipsoid's normal gravity). Evaluation: normalized form of
     Montenbruck & Gill (2000) eq. 3.33 (see :mod:`iac_core.egm96`). ``degree=0`` is the central field.
-    Cost: about 0.1 ms for 30 points at degree 8 (vectorized over points; loops over degree only).
+    Cost at degree 8 (vectorized over points; loops over degree only): ~30 us for 1 point, ~130 us for 175 points
+    (scripts/bench_core.py).
     """
 
     name = 'egm96'
