@@ -23,6 +23,7 @@ attachment towards the CD; the undeformed cable is the AC body -x axis rotated b
 """
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -99,6 +100,11 @@ def _vec3(name, v):
     return a
 
 
+def _cross3(a, b):
+    """a x b of two 3-vectors: the arithmetic of np.cross (same results) without its per-call overhead."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _rotation_about(axis_unit, angle):
     """Rodrigues rotation matrix R (active) by angle about unit axis."""
     k = axis_unit
@@ -162,14 +168,20 @@ def cable_frame(params: CableParams, aircraft: AircraftEnd):
     c_be = aircraft.dcm_body_from_ecef
     off_b = np.asarray(params.attachment_offset_body_m, dtype=float)
     r_att = aircraft.r_ecef_m + c_be.T @ off_b
-    v_att = aircraft.v_ecef_mps + c_be.T @ np.cross(aircraft.omega_body_radps, off_b)
-    cp, sp = np.cos(params.phi_rad), np.sin(params.phi_rad)
+    v_att = aircraft.v_ecef_mps + c_be.T @ _cross3(aircraft.omega_body_radps, off_b)
+    return r_att, v_att, _cable_axes_rows_body(params.phi_rad) @ c_be
+
+
+@lru_cache(maxsize=64)
+def _cable_axes_rows_body(phi_rad):
+    """C_cable_from_body (rows x_c, y_c, z_c in body axes) for the attachment angle phi (cached, read-only)."""
+    cp, sp = np.cos(phi_rad), np.sin(phi_rad)
     # body -x rotated by phi about body y: a positive phi tilts the cable downward (+z body)
     x_b = np.array([-cp, 0.0, sp])
     y_b = np.array([0.0, 1.0, 0.0])
-    z_b = np.cross(x_b, y_b)
-    c_cb = np.stack((x_b, y_b, z_b))
-    return r_att, v_att, c_cb @ c_be
+    c_cb = np.stack((x_b, y_b, np.cross(x_b, y_b)))
+    c_cb.setflags(write=False)
+    return c_cb
 
 
 @dataclass
@@ -259,7 +271,7 @@ def body_vector_path_ecef(aircraft: AircraftEnd, taus_s, u_body):
     else:
         k = w / wn
         th = wn * taus
-        rot = (np.cos(th)[:, None] * u + np.sin(th)[:, None] * np.cross(k, u)
+        rot = (np.cos(th)[:, None] * u + np.sin(th)[:, None] * _cross3(k, u)
                + (1.0 - np.cos(th))[:, None] * (k @ u) * k)
     return rot @ aircraft.dcm_body_from_ecef
 
@@ -275,7 +287,7 @@ def end_paths(params: CableParams, ends: CableEnds, taus_s):
     off = np.asarray(params.attachment_offset_body_m, dtype=float)
     if np.any(off != 0.0):
         r_ac = r_ac + body_vector_path_ecef(ac, taus[:, 0], off)
-        v_ac = v_ac + body_vector_path_ecef(ac, taus[:, 0], np.cross(ac.omega_body_radps, off))
+        v_ac = v_ac + body_vector_path_ecef(ac, taus[:, 0], _cross3(ac.omega_body_radps, off))
     r_cd = cd.r_ecef_m + cd.v_ecef_mps * taus + 0.5 * cd.a_ecef_mps2 * taus**2
     v_cd = cd.v_ecef_mps + cd.a_ecef_mps2 * taus
     return r_ac, v_ac, r_cd, v_cd

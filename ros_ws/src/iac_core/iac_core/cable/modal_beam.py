@@ -73,16 +73,15 @@ exchange is bounded only for sqrt(k / m_CD) dt <~ 0.5 (measured; docs/cable.md "
 ``coupled_joint_stiffness_Npm(m_CD, dt)`` gives that joint stiffness; the default 100 EA/L is for continuous use.
 """
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg.lapack import dgeev as _dgeev
 
 from ..errors import ConfigError, StateError
 from . import shapes
-from .base import (CableEnds, CableModel, CableOutputs, CableStepResult, EndForces, body_vector_path_ecef,
-                   cable_frame, end_paths)
-from .drag import drag_forces_core
+from .base import (CableEnds, CableModel, CableOutputs, CableStepResult, EndForces, _cable_axes_rows_body,
+                   body_vector_path_ecef, end_paths)
 from .envfields import env_arrays
 
 # Default joint stiffness: JOINT_STIFFNESS_FACTOR x the cable's axial stiffness EA/L, so that the joint adds
@@ -122,55 +121,107 @@ class _EnvArrays:
         self.gravity_ecef_mps2, self.density_kgpm3, self.wind_ecef_mps, self.omega_ecef_radps = g, rho, wind, omega
 
 
+_EYE3 = np.eye(3)
+_ZERO3 = np.zeros(3)
+_ZERO33 = np.zeros((3, 3))
+# p.ravel() @ _NEG_AXIAL = -(p12 - p21, p20 - p02, p01 - p10): minus the axial vector of p - p^T (for p = sum
+# a b^T: -sum a x b)
+_NEG_AXIAL = np.zeros((9, 3))
+_NEG_AXIAL[[7, 2, 3], [0, 1, 2]], _NEG_AXIAL[[5, 6, 1], [0, 1, 2]] = 1.0, -1.0
+
+
 def _cross(a, b):
     """Cross product of two 3-vectors (faster than np.cross for single vectors)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def _cross_rows(a, b):
-    """Row-wise cross product of (N, 3) arrays."""
-    out = np.empty_like(b)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
 
 
 def _skew(w):
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-def _drag_jacobian(v_rel, tangents, k_normal, k_tangential):
-    """dF/dv (P, 3, 3) of ``drag.drag_forces_core`` at fixed tangents, in the axes of the inputs (the drag law is
-    rotation invariant): -k_n (|v_n| P + v_n v_n^T / |v_n|) - 2 k_t |v . t| t t^T, P = I - t t^T (same formula as
-    ``drag.cable_drag_jacobian_Nspm``; local because the hot loop works in cable axes without the input checks)."""
-    tn = np.sqrt(np.einsum('ij,ij->i', tangents, tangents))
-    u = tangents / np.maximum(tn, 1e-300)[:, None]
-    vt = np.einsum('ij,ij->i', v_rel, u)
-    v_n = v_rel - vt[:, None] * u
-    vn = np.sqrt(np.einsum('ij,ij->i', v_n, v_n))
-    uu = u[:, :, None] * u[:, None, :]
-    nn = v_n[:, :, None] * v_n[:, None, :] / np.maximum(vn, 1e-300)[:, None, None]
-    jac = -(k_normal * vn)[:, None, None] * (np.eye(3)[None] - uu) - k_normal[:, None, None] * nn
-    return jac - (2.0 * k_tangential * np.abs(vt))[:, None, None] * uu
+def _unit_tangents(tangents):
+    """Tangents normalized as in ``drag.drag_forces_core`` (a zero tangent stays zero)."""
+    return tangents / np.maximum(np.sqrt(np.vecdot(tangents, tangents)), 1e-300)[:, None]
 
 
-@dataclass
+def _drag_cable(v_rel, u, k_normal, k_tangential, jacobian):
+    """(F (P, 3), dF/dv (P, 3, 3) or None) of the cross-flow drag for unit tangents u (``_unit_tangents``): the
+    formula of ``drag.drag_forces_core``, F = -k_n |v_n| v_n - k_t |v_t| v_t, and with ``jacobian`` its
+    derivative at fixed tangents (as ``drag.cable_drag_jacobian_Nspm``):
+    -k_n (|v_n| P + v_n v_n^T / |v_n|) - 2 k_t |v . t| t t^T, P = I - t t^T. Any axes (the drag law is rotation
+    invariant); local because the hot loop shares the intermediate products of the two and works in cable axes
+    without the input checks."""
+    vt = np.vecdot(v_rel, u)
+    v_t = vt[:, None] * u
+    v_n = v_rel - v_t
+    vn = np.sqrt(np.vecdot(v_n, v_n))
+    knvn = k_normal * vn
+    ktvt = k_tangential * np.abs(vt)
+    f = -knvn[:, None] * v_n
+    f -= ktvt[:, None] * v_t
+    if not jacobian:
+        return f, None
+    # (k_n |v_n| - 2 k_t |v_t|) t t^T - k_n / |v_n| v_n v_n^T - k_n |v_n| I
+    jac = (knvn - 2.0 * ktvt)[:, None, None] * (u[:, :, None] * u[:, None, :])
+    jac -= (k_normal / np.maximum(vn, 1e-300))[:, None, None] * (v_n[:, :, None] * v_n[:, None, :])
+    jac.reshape(-1, 9)[:, ::4] -= knvn[:, None]
+    return f, jac
+
+
+class _Kinematics:
+    """Point kinematics of one state in cable axes: rho, rho_dot (P, 3) at the interpolation points (the last one is
+    the tip), rho_ext (P + 1, 3) = [rho; rho_L], tangents (P, 3) and their unit vectors u, the foreshortening f
+    (P + 1,) or None (first order) and tip (2, 3) = [rho_L, rho_L_dot]."""
+    __slots__ = ('rho', 'rhod', 'rho_ext', 'tan', 'u', 'fs', 'tip')
+
+    def __init__(self, rho_ext, rhod, tan, fs, tip):
+        self.rho_ext, self.rho, self.rhod, self.tan, self.fs, self.tip = rho_ext, rho_ext[:-1], rhod, tan, fs, tip
+        self.u = _unit_tangents(tan)
+
+
 class _Frame:
-    r_o: np.ndarray      # attachment point, ECEF
-    v_o: np.ndarray
-    a_o: np.ndarray
-    c: np.ndarray        # C_cable_from_ecef (rows x_c, y_c, z_c)
-    w: np.ndarray        # frame angular velocity w.r.t. ECEF, cable axes
-    r_cd: np.ndarray
-    v_cd: np.ndarray
+    """The floating frame at one instant: attachment point r_o, v_o, a_o (ECEF), c = C_cable_from_ecef, body rate w
+    (cable axes), the CD's r_cd, v_cd (ECEF), also as pairs rv_o = [r_o, v_o], rv_cd = [r_cd, v_cd] (2, 3);
+    derived: om_t = skew(w)^T (so that w x v = v @ om_t for rows v),
+    v_oc = c v_o and alpha = c a_o (cable axes), beta = w x (w x e1); ``rotating`` is False for w = 0, where the
+    evaluation skips the terms in w (they vanish exactly)."""
+    __slots__ = ('r_o', 'v_o', 'a_o', 'c', 'w', 'r_cd', 'v_cd', 'rv_o', 'rv_cd', 'rotating', 'om_t', 'v_oc', 'alpha',
+                 'beta')
+
+    def __init__(self, r_o, v_o, a_o, c, w, r_cd, v_cd):
+        self.r_o, self.v_o, self.a_o, self.c, self.w, self.r_cd, self.v_cd = r_o, v_o, a_o, c, w, r_cd, v_cd
+        self.rv_o, self.rv_cd = np.array((r_o, v_o)), np.array((r_cd, v_cd))
+        w0, w1, w2 = w.tolist()
+        self.rotating = bool(w0 or w1 or w2)
+        if self.rotating:
+            self.om_t = np.array(((0.0, w2, -w1), (-w2, 0.0, w0), (w1, -w0, 0.0)))
+            self.beta = np.array((-(w2 * w2) - w1 * w1, w0 * w1, w0 * w2))
+        else:
+            self.om_t, self.beta = _ZERO33, _ZERO3
+        self.v_oc = c @ v_o
+        self.alpha = c @ a_o
+
+    def moved(self, rv_o, rv_cd):
+        """The same attitude, body rate and a_o at new positions/velocities [r, v] (2, 3) of the attachment and
+        the CD (the step end without body rate)."""
+        fr = object.__new__(_Frame)
+        fr.rv_o, fr.rv_cd = rv_o, rv_cd
+        (fr.r_o, fr.v_o), (fr.r_cd, fr.v_cd) = rv_o, rv_cd
+        fr.a_o, fr.c, fr.w, fr.rotating = self.a_o, self.c, self.w, self.rotating
+        fr.om_t, fr.beta, fr.alpha = self.om_t, self.beta, self.alpha
+        fr.v_oc = self.c @ fr.v_o
+        return fr
 
 
 class ModalBeamCable(CableModel):
     """Floating-frame Rayleigh-Ritz beam (module docstring). ``n_modes`` per deformation type (axial, bending xy,
     bending xz, torsion), ``order`` 'first' (linear) or 'second' (geometric stiffening), the ball joint's
     ``joint_stiffness_Npm`` (default 100 EA/L) and ``joint_damping_Nspm`` (default 0.2 of critical on m L / 2),
-    ``n_points`` odd >= 3 interpolation points (drag, weight, outputs; Simpson weights)."""
+    ``n_points`` odd >= 3 interpolation points (drag, weight, outputs; Simpson weights).
+
+    Implementation: every constant of the evaluation (shape values at the points and Gauss points, the linear
+    maps from the loads to the generalized forces, the joint's part of the step matrix) is assembled once here,
+    so that a macro step costs a few hundred small numpy operations (the per-call overhead dominates)."""
 
     name = 'modal_beam'
 
@@ -199,6 +250,7 @@ class ModalBeamCable(CableModel):
         if not (isinstance(c, (int, float, np.floating, np.integer)) and np.isfinite(c) and c >= 0):
             raise ConfigError(f'modal_beam.joint_damping_Nspm must be a finite number >= 0, got {c!r}')
         self.joint_stiffness_Npm, self.joint_damping_Nspm = float(k), float(c)
+        k, c = self.joint_stiffness_Npm, self.joint_damping_Nspm
 
         n = self.n_modes
         self.nq = nq = 4 * n
@@ -220,9 +272,11 @@ class ModalBeamCable(CableModel):
         self.damping_matrix = mv @ np.diag(2.0 * p.damping_ratio * om) @ mv.T
         self._ia, self._iv, self._iw, self._it = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n),
                                                   slice(3 * n, 4 * n))
+        self._ib = slice(n, 3 * n)                                               # both bending planes (b, c)
 
-        # interpolation points (equally spaced, Simpson weights in metres)
+        # interpolation points (equally spaced, Simpson weights in metres); the last one is the tip (xi = 1)
         npt = self.n_points
+        n3 = 3 * npt
         xi = np.linspace(0.0, 1.0, npt)
         wts = np.ones(npt)
         wts[1:-1:2], wts[2:-1:2] = 4.0, 2.0
@@ -234,18 +288,31 @@ class ModalBeamCable(CableModel):
         self._sp = shapes.cumulative_slope_products(xi, n)                      # (P, n, n)
         self._psi_l, self._phi_l = self._pa[-1].copy(), self._pb[-1].copy()
         self._s_l = si.s_tip.copy()
-        # point shape matrices (P, 3, nq): d rho_k / d q (first-order part)
+        # point shape matrices (P, 3, nq): d rho_k / d q (first-order part), and of the tangents d rho_k' / d q
         ps = np.zeros((npt, 3, nq))
         ps[:, 0, self._ia], ps[:, 1, self._iv], ps[:, 2, self._iw] = self._pa, self._pb, self._pb
+        dps = np.zeros((npt, 3, nq))
+        dps[:, 0, self._ia], dps[:, 1, self._iv], dps[:, 2, self._iw] = self._dpa, self._dpb, self._dpb
         self._psi_points = ps
         self._psi_tip = ps[-1].copy()                                           # (3, nq)
+        self._psi_tip_t = np.ascontiguousarray(self._psi_tip.T)
         self._psi_flat_t = np.ascontiguousarray(ps.reshape(-1, nq).T)            # (nq, 3P)
         self._sp_flat = self._sp.reshape(npt, n * n)
+        # [q; q'] @ _pt_map + _pt_offset (row 0) = [rho at the points and once more at the tip (3P + 3), x'-derivative
+        # (tangent, 3P); rho_dot (3P + 3), -]: one product for the kinematics of all points
+        self._pt_map = np.ascontiguousarray(np.hstack((self._psi_flat_t, self._psi_tip_t, dps.reshape(-1, nq).T)))
+        self._pt_offset = np.zeros(2 * n3 + 3)
+        self._pt_offset[0:n3 + 3:3], self._pt_offset[n3 + 3::3] = np.append(self._x_p, L), 1.0
+        self._sp_ext_flat = np.vstack((self._sp_flat, self._sp_flat[-1:]))         # S(xi) at the points + tip
         # Gauss points for the moment and kinetic energy
         xg, wg = shapes.gauss_unit(24)
         self._xg, self._wg = xg * L, wg * L
         self._ga, self._gb = shapes.rod_shapes(xg, n, 0), shapes.bending_shapes(xg, n, 0)
         self._sg_flat = shapes.cumulative_slope_products(xg, n).reshape(xg.size, n * n)
+        self._xg_pts = np.zeros((xg.size, 3))
+        self._xg_pts[:, 0] = self._xg
+        self._mwg_col = (m * self._wg)[:, None]
+        self._mwp_col = (m * self.point_weights_m)[:, None]
         # frame-load and momentum integrals
         self._frame_int = np.zeros((3, nq))      # int Psi_dir dx  (rows: direction of the load)
         self._frame_xint = np.zeros((3, nq))     # int x Psi_dir dx
@@ -253,10 +320,75 @@ class ModalBeamCable(CableModel):
         for r, sl in ((1, self._iv), (2, self._iw)):
             self._frame_int[r, sl], self._frame_xint[r, sl] = L * si.bend_int, L * L * si.bend_xint
         self._mom_int = self._frame_int.copy()                                   # int Psi_dir dx (3, nq)
-        c_cb = np.stack(self._cable_axes_body())
-        self._c_cb = c_cb
+        # [q; q'; q''] @ _gauss_map = [int Psi dx (3), Psi at the Gauss points (G, 3) flattened]
+        psg = np.zeros((xg.size, 3, nq))
+        psg[:, 0, self._ia], psg[:, 1, self._iv], psg[:, 2, self._iw] = self._ga, self._gb, self._gb
+        self._gauss_map = np.ascontiguousarray(np.hstack((self._mom_int.T, psg.reshape(-1, nq).T)))
+        self._s_int2 = scipy.linalg.block_diag(si.s_int, si.s_int)               # int S for (b, c) together
+        self._half_m_l2 = m * L * L / 2.0
+        # load map: _load_map @ [f_c (P,3) flattened, f_J,c, alpha, beta] =
+        #   [Q (nq), Q without the joint (nq), sum of f_c - m L alpha (3), G flattened (n*n, second order),
+        #    M^-1 Q (nq)]
+        #   Q = Psi^T f_c + Psi_L^T f_J,c - m (int Psi^T dx alpha + int x Psi^T dx beta)
+        #   G = (f_J,x S_L + sum_k f_c,x,k S(x_k) - m L (alpha_x int S + beta_x L int xi S)) / L
+        self._i_g = slice(2 * nq + 3, 2 * nq + 3 + (n * n if self.second_order else 0))   # rows of G
+        lm = np.zeros((self._i_g.stop + nq, n3 + 9))
+        for r0 in (0, nq):
+            lm[r0:r0 + nq, :n3] = self._psi_flat_t
+            lm[r0:r0 + nq, n3 + 3:n3 + 6] = -m * self._frame_int.T
+            lm[r0:r0 + nq, n3 + 6:] = -m * self._frame_xint.T
+        lm[:nq, n3:n3 + 3] = self._psi_tip.T
+        for a in range(3):
+            lm[2 * nq + a, a:n3:3] = 1.0
+            lm[2 * nq + a, n3 + 3 + a] = -m * L
+        if self.second_order:
+            lm[self._i_g, 0:n3:3] = self._sp_flat.T / L
+            lm[self._i_g, n3] = self._s_l.ravel() / L
+            lm[self._i_g, n3 + 3] = -m * si.s_int.ravel()
+            lm[self._i_g, n3 + 6] = -m * L * si.s_xint.ravel()
+        lm[self._i_g.stop:] = self._minv @ lm[:nq]
+        self._load_map = lm
+        self._jac_work = np.zeros((npt, 3, nq + 1))                              # [Psi_k | alpha] per point
+        self._jac_work[:, :, :nq] = ps
+        # M^-1 (K q + D q') = _minv_kd_el @ [q; q'] (internal forces); first order: the joint's part of A
+        self._minv_kd_el = self._minv @ np.hstack((self.stiffness_matrix, self.damping_matrix))
+        pt = self._psi_tip
+        kd_joint = np.hstack((self.stiffness_matrix + k * pt.T @ pt, self.damping_matrix + c * pt.T @ pt))
+        # c Psi_L^T skew(w) Psi_L = sum_i w_i (c Psi_L^T skew(e_i) Psi_L): rows i, flattened (nq, nq)
+        self._ptw_c = np.array([(c * pt.T @ _skew(e) @ pt).ravel() for e in _EYE3])
+        self._a_top = np.hstack((np.zeros((nq, nq)), np.eye(nq)))               # upper half of A: q' = q'
+        self._nminv = -self._minv
+        self._a_joint = np.vstack((self._a_top, self._nminv @ kd_joint))          # [[0, I], -M^-1 [K_t, D_t]]
+        # The torsion coordinates (t, t') are decoupled in A (block-diagonal M, K, D; the joint and the drag do not
+        # act on torsion: zero shape columns): their eigenvalues are constant and the sub-step rule needs only
+        # those of the rest each step (checked here on the constant part; the shapes make the rest exact)
+        i_t = np.r_[self._it, nq + np.arange(nq)[self._it]]
+        i_r = np.setdiff1d(np.arange(2 * nq), i_t)
+        decoupled = not (self._a_joint[np.ix_(i_r, i_t)].any() or self._a_joint[np.ix_(i_t, i_r)].any()
+                         or ps[:, :, self._it].any() or self._ptw_c.reshape(3, nq, nq)[:, self._it].any()
+                         or self._ptw_c.reshape(3, nq, nq)[:, :, self._it].any())
+        self._ix_no_torsion = np.ix_(i_r, i_r) if decoupled else None
+        self._lam_torsion = self._eigenvalues(self._a_joint[np.ix_(i_t, i_t)])
+        self._minv_t = np.ascontiguousarray(self._minv.T)
+        self._tip_map = np.zeros((4, nq))                                        # v_L, w_L, u_L, theta_L
+        self._tip_map[0, self._iv], self._tip_map[1, self._iw] = self._phi_l, self._phi_l
+        self._tip_map[2, self._ia], self._tip_map[3, self._it] = self._psi_l, self._psi_l
+        self._k_dev, self._c_dev = -k * np.eye(3), -c * np.eye(3)
+        self._kc_joint = np.array([k, c])
+        self._half_stiffness = 0.5 * self.stiffness_matrix                          # strain energy q^T K q / 2
+        self._half_torsion_mass = 0.5 * polar_inertia * L * si.rod_mass            # torsion kinetic energy
+        dl = 0.5 * p.diameter_m * self.point_weights_m
+        self._drag_k_n, self._drag_k_t = dl * p.cd_normal, dl * (p.cd_tangential * math.pi)
+        # cable axes in body axes: rows x_c, y_c, z_c (for the body rate; and those of base.cable_frame for C)
+        self._c_cb = np.stack(self._cable_axes_body())
+        self._c_cb_frame = _cable_axes_rows_body(p.phi_rad)
+        self._off_b = np.asarray(p.attachment_offset_body_m, dtype=float)
+        self._has_offset = bool(np.any(self._off_b != 0.0))
         self._y = np.zeros(2 * nq)
         self._last_env = None
+        self._kin_cache = None      # (state array, its _point_kinematics)
+        self._env_c = None          # (env arrays, axes c, their cable-axes fields)
+        self._taus = (0, 0.0, None)   # (n_sub, dt, stage times)
         self._initialized = False
 
     # ------------------------------------------------------------------ contract basics
@@ -274,6 +406,7 @@ class ModalBeamCable(CableModel):
         if not np.all(np.isfinite(y)):
             raise StateError('modal_beam state is not finite')
         self._y = y.copy()
+        self._kin_cache = None
         self._initialized = True
 
     def _cable_axes_body(self):
@@ -288,146 +421,174 @@ class ModalBeamCable(CableModel):
             raise ConfigError(f'cable ends must be a CableEnds, got {type(ends).__name__}')
 
     def _frame(self, ends):
+        """The frame of ``base.cable_frame`` (same arithmetic) with the attachment's acceleration (centripetal
+        part of the offset) and the body rate in cable axes."""
         ac, cd = ends.aircraft, ends.device
-        r_o, v_o, c = cable_frame(self.params, ac)
+        c_be = ac.dcm_body_from_ecef
         w_b = ac.omega_body_radps
-        off = np.asarray(self.params.attachment_offset_body_m, dtype=float)
-        a_o = ac.a_ecef_mps2 + ac.dcm_body_from_ecef.T @ _cross(w_b, _cross(w_b, off))
-        return _Frame(r_o, v_o, a_o, c, self._c_cb @ w_b, cd.r_ecef_m, cd.v_ecef_mps)
+        if self._has_offset:
+            c_eb, off = c_be.T, self._off_b
+            wxo = _cross(w_b, off)
+            r_o = ac.r_ecef_m + c_eb @ off
+            v_o = ac.v_ecef_mps + c_eb @ wxo
+            a_o = ac.a_ecef_mps2 + c_eb @ _cross(w_b, wxo)
+        else:
+            r_o, v_o, a_o = ac.r_ecef_m, ac.v_ecef_mps, ac.a_ecef_mps2
+        return _Frame(r_o, v_o, a_o, self._c_cb_frame @ c_be, self._c_cb @ w_b, cd.r_ecef_m, cd.v_ecef_mps)
 
-    def _frames_at(self, ends, taus):
-        """Frames at the times taus (vectorized like base.end_paths): (r_o, v_o, C (n,3,3), r_cd, v_cd)."""
-        r_o, v_o, r_cd, v_cd = end_paths(self.params, ends, taus)
-        rows = [body_vector_path_ecef(ends.aircraft, taus, u) for u in self._c_cb]
-        return r_o, v_o, np.stack(rows, axis=1), r_cd, v_cd
+    def _relative_paths(self, ends, fr, taus):
+        """CD position and velocity relative to the attachment in the frame's axes at the times taus (T,):
+        (dd (T, 2, 3) = [d, dv], frame at the last tau). Ends extrapolated as ``base.end_paths`` (same arithmetic
+        on the ECEF coordinates, whose difference is the joint's small stretch), attitude by the body rate."""
+        ac, cd = ends.aircraft, ends.device
+        if fr.rotating:
+            r_o, v_o, r_cd, v_cd = end_paths(self.params, ends, taus)
+            cs = np.stack([body_vector_path_ecef(ac, taus, u) for u in self._c_cb], axis=1)
+            dd = np.einsum('nij,nkj->nki', cs, np.stack((r_cd - r_o, v_cd - v_o), axis=1))
+            return dd, _Frame(r_o[-1], v_o[-1], fr.a_o, cs[-1], fr.w, r_cd[-1], v_cd[-1])
+        # no body rate: constant axes. Rows (r_AC, r_CD, v_AC, v_CD) at once: x0 + x1 tau + x2 tau^2 with
+        # x1 = (v, a) and x2 = (a / 2, 0), the same operations as base.end_paths (adding 0 tau^2 to v is exact)
+        e = np.array((ac.r_ecef_m, cd.r_ecef_m, ac.v_ecef_mps, cd.v_ecef_mps, ac.a_ecef_mps2, cd.a_ecef_mps2,
+                      _ZERO3, _ZERO3))
+        tc = taus[:, None, None]
+        x = e[:4] + e[2:6] * tc + 0.5 * e[4:] * tc ** 2           # (T, 4, 3)
+        if self._has_offset:   # the body-fixed offset does not rotate and (no body rate) has no velocity
+            x[:, 0] += self._off_b @ ac.dcm_body_from_ecef
+        return (x[:, 1::2] - x[:, 0::2]) @ fr.c.T, fr.moved(x[-1, 0::2], x[-1, 1::2])
 
     def _env(self, env, points):
         return _EnvArrays(*env_arrays(env, points, who='modal_beam'))
+
+    def _env_cable(self, ea, c):
+        """The environment fields the loads need, in the axes c, cached for the last (ea, c): (gravity (P, 3),
+        wind (P, 3), corio_t (3, 3) with -2 W x v = v @ corio_t, k_n (P,), k_t (P,) of the drag)."""
+        hit = self._env_c
+        if hit is not None and hit[0] is ea and hit[1] is c:
+            return hit[2]
+        w0, w1, w2 = (c @ ea.omega_ecef_radps).tolist()
+        corio_t = np.array(((0.0, -2.0 * w2, 2.0 * w1), (2.0 * w2, 0.0, -2.0 * w0), (-2.0 * w1, 2.0 * w0, 0.0)))
+        c_t = c.T
+        rho = ea.density_kgpm3           # k_n, k_t = 1/2 rho d l (Cd_n, pi Cd_t) with the Simpson lengths l
+        fields = (ea.gravity_ecef_mps2 @ c_t, ea.wind_ecef_mps @ c_t, corio_t, rho * self._drag_k_n,
+                  rho * self._drag_k_t)
+        self._env_c = (ea, c, fields)
+        return fields
 
     # ------------------------------------------------------------------ kinematics
     def _foreshortening(self, s_flat, qv, qw):
         """f(x) at the points of s_flat (P, n*n): (b^T S b + c^T S c) / (2 L)."""
         return s_flat @ (np.outer(qv, qv) + np.outer(qw, qw)).ravel() / (2.0 * self.length_m)
 
+    def _point_kinematics(self, y):
+        """``_Kinematics`` of the state y = [q, q'] at the interpolation points (one product with the stacked
+        point shapes)."""
+        nq, n3 = self.nq, 3 * self.n_points
+        out = y.reshape(2, nq) @ self._pt_map
+        out[0] += self._pt_offset                  # undeformed position x and tangent e1
+        rho_ext, tan = out[0, :n3 + 3].reshape(-1, 3), out[0, n3 + 3:].reshape(-1, 3)
+        fs = None
+        if self.second_order:
+            qb = y[self._ib].reshape(2, self.n_modes)
+            fs = self._sp_ext_flat @ (qb.T @ qb).ravel() / (2.0 * self.length_m)
+            rho_ext[:, 0] -= fs
+            tan[:, 0] -= 0.5 * (tan[:, 1] ** 2 + tan[:, 2] ** 2)
+        return _Kinematics(rho_ext, out[1, :n3].reshape(-1, 3), tan, fs, out[:, n3:n3 + 3])
+
+    def _state_kinematics(self):
+        """``_point_kinematics`` of the model's own state, cached (the step's end evaluation computes it for
+        the next step and ``interpolation_points_ecef``)."""
+        hit = self._kin_cache
+        if hit is None or hit[0] is not self._y:
+            hit = self._kin_cache = (self._y, self._point_kinematics(self._y))
+        return hit[1]
+
     def _displacements(self, q, qd):
         """rho (P,3), rho' (P,3), tangents (P,3) at the interpolation points, cable axes."""
-        ia, iv, iw = self._ia, self._iv, self._iw
-        qa, qv, qw = q[ia], q[iv], q[iw]
-        npt = self.n_points
-        rho = np.empty((npt, 3))
-        tan = np.empty((npt, 3))
-        rhod = np.empty((npt, 3))
-        rho[:, 0] = self._x_p + self._pa @ qa
-        rho[:, 1], rho[:, 2] = self._pb @ qv, self._pb @ qw
-        tan[:, 0] = 1.0 + self._dpa @ qa
-        tan[:, 1], tan[:, 2] = self._dpb @ qv, self._dpb @ qw
-        if self.second_order:
-            rho[:, 0] -= self._foreshortening(self._sp_flat, qv, qw)
-            tan[:, 0] -= 0.5 * (tan[:, 1] ** 2 + tan[:, 2] ** 2)
-        rhod[:, 0], rhod[:, 1], rhod[:, 2] = self._pa @ qd[ia], self._pb @ qd[iv], self._pb @ qd[iw]
-        return rho, rhod, tan
-
-    def _tip(self, q, qd):
-        ia, iv, iw = self._ia, self._iv, self._iw
-        fs = 0.0
-        if self.second_order:
-            fs = float(self._s_l.ravel() @ (np.outer(q[iv], q[iv]) + np.outer(q[iw], q[iw])).ravel()) / (
-                2.0 * self.length_m)
-        rho_l = np.array([self.length_m + self._psi_l @ q[ia] - fs, self._phi_l @ q[iv], self._phi_l @ q[iw]])
-        rhod_l = np.array([self._psi_l @ qd[ia], self._phi_l @ qd[iv], self._phi_l @ qd[iw]])
-        return rho_l, rhod_l, fs
+        kin = self._point_kinematics(np.concatenate((q, qd)))
+        return kin.rho, kin.rhod, kin.tan
 
     # ------------------------------------------------------------------ the full (nonlinear) evaluation
-    def _evaluate(self, y, fr, ea, tip_force_ecef_N=None, accel=True, jacobian=False):
-        """Generalized loads and end forces for state y, frame fr, env arrays ea.
+    def _evaluate(self, y, fr, ea, tip_force_ecef_N=None, accel=True, jacobian=False, kin=None):
+        """Generalized loads and end forces for state y, frame fr, env arrays ea (``kin``: the state's
+        ``_point_kinematics`` if already known). Loads in cable axes (the drag law is rotation invariant).
 
-        Returns a dict: Q (nq, all loads except -K q - D q' - G q), G (n, n) or None, qdd, F_J (ECEF, on the
-        beam), f (P,3) distributed forces ECEF, fc (cable axes), rho, rho_l, fs_l, f_jc; with ``jacobian``:
+        Returns a dict: Q (nq, all loads except -K q - D q' - G q), Q_dist (Q without the joint), G (n, n) or
+        None, qdd, F_J (ECEF, on the beam), gap (r_CD - r_tip, ECEF; None with a tip force), fc (P,3) distributed
+        forces in cable axes, f_net_c = sum(fc) - m L C a_o, rho, rho_l, fs_l, f_jc, rho_ext = [rho; rho_l] and
+        f_ext = [fc; f_jc] (the loads at their points); with ``jacobian``:
         Jm (nq,nq) = dQ/dq' of the drag, ja (nq,) = dQ/dv_o . a_o."""
-        p, nq, L, m = self.params, self.nq, self.length_m, self.mpl_kgpm
-        q, qd = y[:nq], y[nq:]
-        rho, rhod, tan = self._displacements(q, qd)
-        c, w = fr.c, fr.w
-        om = _skew(w)
-        r_pts = fr.r_o + rho @ c
-        v_pts = fr.v_o + (rho @ om.T + rhod) @ c
-        t_pts = tan @ c
-        wts = self.point_weights_m
-        dq = 0.5 * ea.density_kgpm3 * p.diameter_m * wts
-        v_rel = v_pts - ea.wind_ecef_mps
-        f = drag_forces_core(v_rel, t_pts, dq * p.cd_normal, dq * (p.cd_tangential * math.pi))
-        f += (m * wts)[:, None] * (ea.gravity_ecef_mps2 - 2.0 * v_pts @ _skew(ea.omega_ecef_radps).T)
-        fc = f @ c.T
-        # joint / tip
-        rho_l, rhod_l, fs_l = self._tip(q, qd)
+        nq, n3 = self.nq, 3 * self.n_points
+        kin = self._point_kinematics(y) if kin is None else kin
+        rho, rhod, fs, tip = kin.rho, kin.rhod, kin.fs, kin.tip
+        c = fr.c
+        g_c, wind_c, corio_t, k_n, k_t = self._env_cable(ea, c)
+        wrel = rho @ fr.om_t + rhod if fr.rotating else rhod    # w x rho + rho': velocity relative to the attachment
+        v_c = wrel + fr.v_oc
+        f, jc = _drag_cable(v_c - wind_c, kin.u, k_n, k_t, jacobian)
+        lw = np.empty(n3 + 9)                          # load vector [f_c (P, 3), f_J,c, alpha, beta]
+        fc = lw[:n3].reshape(-1, 3)
+        np.add(f, self._mwp_col * (g_c + v_c @ corio_t), out=fc)       # drag + weight + Coriolis -2 m W x v
+        rho_l = tip[0]                                 # the last interpolation point is the tip
         if tip_force_ecef_N is None:
-            r_tip = fr.r_o + rho_l @ c
-            v_tip = fr.v_o + (om @ rho_l + rhod_l) @ c
-            f_j = self.joint_stiffness_Npm * (fr.r_cd - r_tip) + self.joint_damping_Nspm * (fr.v_cd - v_tip)
+            if fr.rotating:
+                tip = np.array((rho_l, wrel[-1]))
+            gaps = fr.rv_cd - (fr.rv_o + tip @ c)    # [r_CD - r_tip, v_CD - v_tip], ECEF
+            f_j = self._kc_joint @ gaps               # k (r_CD - r_tip) + c (v_CD - v_tip)
+            gap = gaps[0]
         else:
-            f_j = np.asarray(tip_force_ecef_N, dtype=float)
-        f_jc = c @ f_j
-        # generalized loads
-        alpha = c @ fr.a_o
-        beta = om @ (om @ np.array([1.0, 0.0, 0.0]))
-        Q = self._psi_flat_t @ fc.ravel() + self._psi_tip.T @ f_jc
-        Q -= m * (alpha @ self._frame_int + beta @ self._frame_xint)
-        G = None
-        if self.second_order:
-            G = (f_jc[0] * self._s_l + (fc[:, 0] @ self._sp_flat).reshape(self.n_modes, self.n_modes)
-                 - m * L * (alpha[0] * self._si.s_int + beta[0] * L * self._si.s_xint)) / L
-        out = dict(Q=Q, G=G, F_J=f_j, f=f, fc=fc, rho=rho, rho_l=rho_l, fs_l=fs_l, f_jc=f_jc, r_pts=r_pts)
-        if accel:
-            out['qdd'] = self._minv @ (Q - self._internal(q, qd, G))
+            gap, f_j = None, np.asarray(tip_force_ecef_N, dtype=float)
+        f_jc = lw[n3:n3 + 3]
+        np.matmul(c, f_j, out=f_jc)
+        lw[n3 + 3:n3 + 6] = fr.alpha
+        lw[n3 + 6:] = fr.beta
+        out = self._load_map @ lw
+        G = out[self._i_g].reshape(self.n_modes, self.n_modes) if self.second_order else None
+        ev = dict(Q=out[:nq], Q_dist=out[nq:2 * nq], G=G, F_J=f_j, gap=gap, fc=fc, f_net_c=out[2 * nq:2 * nq + 3],
+                  rho=rho, rho_l=rho_l, fs_l=0.0 if fs is None else float(fs[-1]), f_jc=f_jc,
+                  rho_ext=kin.rho_ext, f_ext=lw[:n3 + 3].reshape(-1, 3))
+        if accel:                                      # q'' = M^-1 (Q - K q - D q' - G q)
+            qdd = out[self._i_g.stop:] - self._minv_kd_el @ y
+            if G is not None:
+                qdd -= self._minv[:, self._ib] @ (y[self._ib].reshape(2, -1) @ G.T).ravel()
+            ev['qdd'] = qdd
         if jacobian:
-            vr_c = v_rel @ c.T
-            jc = _drag_jacobian(vr_c, tan, dq * p.cd_normal, dq * (p.cd_tangential * math.pi))  # (P,3,3)
-            jpsi = np.matmul(jc, self._psi_points)                                            # (P,3,nq)
-            out['Jm'] = self._psi_flat_t @ jpsi.reshape(-1, nq)
-            out['ja'] = self._psi_flat_t @ (jc @ alpha).ravel()
-        return out
-
-    def _internal(self, q, qd, G):
-        r = self.stiffness_matrix @ q + self.damping_matrix @ qd
-        if G is not None:
-            r[self._iv] += G @ q[self._iv]
-            r[self._iw] += G @ q[self._iw]
-        return r
+            work = self._jac_work
+            work[:, :, nq] = fr.alpha
+            jx = self._psi_flat_t @ (jc @ work).reshape(n3, nq + 1)       # [Psi^T J Psi | Psi^T J alpha]
+            ev['Jm'], ev['ja'] = jx[:, :nq], jx[:, nq]
+        return ev
 
     def _end_forces(self, y, fr, ev, moment=True):
         """Force/moment on the AC (momentum balance) and force on the CD, ECEF."""
-        nq, L, m = self.nq, self.length_m, self.mpl_kgpm
-        q, qd, qdd = y[:nq], y[nq:], ev['qdd']
-        ia, iv, iw = self._ia, self._iv, self._iw
-        fi = self._mom_int                     # (3, nq): int Psi_dir dx
-        i1 = m * (fi @ q)
-        i1[0] += m * L * L / 2.0
-        i1d = m * (fi @ qd)
-        i1dd = m * (fi @ qdd)
-        if self.second_order:
-            s = self._si.s_int
-            i1[0] -= m * sum(q[j] @ s @ q[j] for j in (iv, iw)) / 2.0
-            i1d[0] -= m * sum(q[j] @ s @ qd[j] for j in (iv, iw))
-            i1dd[0] -= m * sum(qd[j] @ s @ qd[j] + q[j] @ s @ qdd[j] for j in (iv, iw))
-        w = fr.w
-        acc_c = _cross(w, _cross(w, i1)) + 2.0 * _cross(w, i1d) + i1dd
-        inertia = m * L * fr.a_o + acc_c @ fr.c
-        f_total = ev['f'].sum(axis=0) + ev['F_J']
-        f_ac = f_total - inertia
+        nq, m = self.nq, self.mpl_kgpm
+        y3 = np.concatenate((y, ev['qdd'])).reshape(3, nq)           # rows q, q', q''
+        g = y3 @ self._gauss_map
+        i1 = m * g[:, :3]               # rows: int m rho dx and its first and second time derivatives
+        i1[0, 0] += self._half_m_l2     # (the undeformed x: int m x dx)
+        if self.second_order:           # - m int f dx: [x^T int S y] for the (b, c) rows of q, q', q''
+            bc = y3[:, self._ib]
+            quad = bc @ self._s_int2 @ bc.T
+            i1[0, 0] -= m * quad[0, 0] / 2.0
+            i1[1, 0] -= m * quad[0, 1]
+            i1[2, 0] -= m * (quad[1, 1] + quad[0, 2])
+        ev['gauss'] = g                  # (the kinetic energy in _outputs_from uses the same products)
+        om_t = fr.om_t
+        acc_c = (i1[0] @ om_t + 2.0 * i1[1]) @ om_t + i1[2] if fr.rotating else i1[2]   # w x (w x i1 + 2 i1') + i1''
+        # F_AC = sum f + F_J - m L a_o - C^T acc_c
+        f_ac = (ev['f_net_c'] - acc_c) @ fr.c + ev['F_J']
         if not moment:
             return f_ac, None, -ev['F_J']
         # moment about the attachment (Gauss points, foreshortening acceleration neglected)
-        om = _skew(w)
-        rho_g = np.stack((self._xg + self._ga @ q[ia], self._gb @ q[iv], self._gb @ q[iw]), axis=1)
+        rho_g = g[0, 3:].reshape(-1, 3) + self._xg_pts
         if self.second_order:
-            rho_g[:, 0] -= self._foreshortening(self._sg_flat, q[iv], q[iw])
-        rhod_g = np.stack((self._ga @ qd[ia], self._gb @ qd[iv], self._gb @ qd[iw]), axis=1)
-        rhodd_g = np.stack((self._ga @ qdd[ia], self._gb @ qdd[iv], self._gb @ qdd[iw]), axis=1)
-        a_g = (fr.c @ fr.a_o)[None, :] + rho_g @ (om @ om).T + 2.0 * rhod_g @ om.T + rhodd_g
-        m_in = m * (self._wg @ _cross_rows(rho_g, a_g))
-        m_ext = _cross_rows(ev['rho'], ev['fc']).sum(axis=0) + _cross(ev['rho_l'], ev['f_jc'])
-        m_ac = -(m_in - m_ext) @ fr.c
-        return f_ac, m_ac, -ev['F_J']
+            rho_g[:, 0] -= self._foreshortening(self._sg_flat, y[self._iv], y[self._iw])
+        a_g = g[2, 3:].reshape(-1, 3) + fr.alpha                    # + w x (w x rho + 2 rho')
+        if fr.rotating:
+            a_g += (rho_g @ om_t + 2.0 * g[1, 3:].reshape(-1, 3)) @ om_t
+        # int m rho x a dx - sum rho_k x f_k - rho_L x F_J as the axial vector of the sums of rho a^T, rho f^T
+        pm = rho_g.T @ (self._mwg_col * a_g) - ev['rho_ext'].T @ ev['f_ext']
+        # M_AC = -(axial vector of pm - pm^T) C
+        return f_ac, (pm.ravel() @ _NEG_AXIAL) @ fr.c, -ev['F_J']
 
     # ------------------------------------------------------------------ public API
     def initialize(self, ends, env=None, mode='straight'):
@@ -438,6 +599,7 @@ class ModalBeamCable(CableModel):
             self._y = np.concatenate((self.static_equilibrium(ends, env), np.zeros(self.nq)))
         else:
             raise ConfigError(f"modal_beam initialize mode must be 'straight' or 'equilibrium', got {mode!r}")
+        self._kin_cache = None
         self._initialized = True
 
     def static_equilibrium(self, ends, env, tip_force_ecef_N=None, tol_m=1e-9, max_iter=200, relaxation=1.0):
@@ -453,8 +615,9 @@ class ModalBeamCable(CableModel):
         k = self.joint_stiffness_Npm
         for _ in range(max_iter):
             y = np.concatenate((q, np.zeros(nq)))
-            ea = self._env(env, fr.r_o + self._displacements(q, y[nq:])[0] @ fr.c)
-            ev = self._evaluate(y, fr, ea, tip_force_ecef_N=tip_force_ecef_N, accel=False)
+            kin = self._point_kinematics(y)
+            ea = self._env(env, fr.r_o + kin.rho @ fr.c)
+            ev = self._evaluate(y, fr, ea, tip_force_ecef_N=tip_force_ecef_N, accel=False, kin=kin)
             kt = self.stiffness_matrix.copy()
             if ev['G'] is not None:
                 kt[self._iv, self._iv] += ev['G']
@@ -480,8 +643,7 @@ class ModalBeamCable(CableModel):
             raise ConfigError('modal_beam.interpolation_points_ecef needs the ends (the frame moves with the AC)')
         self._check_ends(ends)
         fr = self._frame(ends)
-        rho = self._displacements(self._y[:self.nq], self._y[self.nq:])[0]
-        return fr.r_o + rho @ fr.c
+        return fr.r_o + self._state_kinematics().rho @ fr.c
 
     def _validated_y(self, y):
         y = np.asarray(y, dtype=float).reshape(-1)
@@ -495,15 +657,16 @@ class ModalBeamCable(CableModel):
         self._check_ends(ends)
         y = self._validated_y(y)
         fr = self._frame(ends)
-        rho = self._displacements(y[:self.nq], y[self.nq:])[0]
-        ea = self._env(env, fr.r_o + rho @ fr.c)
+        kin = self._point_kinematics(y)
+        ea = self._env(env, fr.r_o + kin.rho @ fr.c)
         self._last_env = ea
-        ev = self._evaluate(y, fr, ea)
+        ev = self._evaluate(y, fr, ea, kin=kin)
         f_ac, m_ac, f_cd = self._end_forces(y, fr, ev)
         return np.concatenate((y[self.nq:], ev['qdd'])), EndForces(f_ac, m_ac, f_cd)
 
-    def linear_system(self, y0, fr, ea):
-        """(A, pt_eff, b_q0, c_l, ev0) of the step's linear model y' = A y + b(tau) about y0 (module docstring).
+    def linear_system(self, y0, fr, ea, kin=None):
+        """(A, pt_eff, b_q0, c_l, ev0) of the step's linear model y' = A y + b(tau) about y0 (module docstring);
+        ``kin``: y0's ``_point_kinematics`` if already known.
 
         Second order: the tip foreshortening is linearized about y0 in the joint kinematics
         (rho_L,x = L + fs0 + psi_L a - g0 . b, g0 = S_L b0 / L), the generalized joint force uses the same
@@ -511,14 +674,15 @@ class ModalBeamCable(CableModel):
         loads are frozen (value, G_dist) and linearized in the elastic velocity (drag Jacobian Jm) and in the
         frame velocity change a_o tau (ja)."""
         nq, L = self.nq, self.length_m
-        q0, qd0 = y0[:nq], y0[nq:]
-        ev = self._evaluate(y0, fr, ea, jacobian=True)
+        ev = self._evaluate(y0, fr, ea, jacobian=True, kin=kin)
         k, c = self.joint_stiffness_Npm, self.joint_damping_Nspm
-        pt = self._psi_tip.copy()
-        bq0 = ev['Q'] - self._psi_tip.T @ ev['f_jc'] - ev['Jm'] @ qd0
-        kt = self.stiffness_matrix.copy()
-        c_l = np.array([L, 0.0, 0.0])
+        jm = ev['Jm']
+        bq0 = ev['Q_dist'] - jm @ y0[nq:]
         if self.second_order:
+            q0 = y0[:nq]
+            pt = self._psi_tip.copy()
+            kt = self.stiffness_matrix.copy()
+            c_l = np.array([L, 0.0, 0.0])
             gj = ev['f_jc'][0] * self._s_l / L
             g_all = ev['G']
             for sl in (self._iv, self._iw):
@@ -526,92 +690,127 @@ class ModalBeamCable(CableModel):
                 kt[sl, sl] += g_all
                 bq0[sl] += gj @ q0[sl]
             c_l[0] += ev['fs_l']
-        kt += k * pt.T @ pt + c * pt.T @ _skew(fr.w) @ pt
-        dt_ = self.damping_matrix + c * pt.T @ pt - ev['Jm']
-        a = np.zeros((2 * nq, 2 * nq))
-        a[:nq, nq:] = np.eye(nq)
-        a[nq:, :nq] = -self._minv @ kt
-        a[nq:, nq:] = -self._minv @ dt_
-        return a, pt, bq0, c_l, ev
+            kt += k * pt.T @ pt + c * pt.T @ _skew(fr.w) @ pt
+            a = np.empty((2 * nq, 2 * nq))
+            a[:nq] = self._a_top
+            np.matmul(self._nminv, np.hstack((kt, self.damping_matrix + c * pt.T @ pt - jm)), out=a[nq:])
+            return a, pt, bq0, c_l, ev
+        # first order (constant tip shapes): A = A_joint (the joint's part precomputed) + the drag damping
+        # M^-1 Jm + the joint damping's rotation term -M^-1 c pt^T skew(w) pt
+        a = self._a_joint.copy()
+        a[nq:, nq:] += self._minv @ jm
+        if fr.rotating:
+            a[nq:, :nq] += self._nminv @ (fr.w @ self._ptw_c).reshape(nq, nq)
+        return a, self._psi_tip.copy(), bq0, np.array([L, 0.0, 0.0]), ev
 
     @staticmethod
     def rk4_substeps(a, dt):
         """Smallest n with h = dt/n: h |lambda|max <= RK4_IMAG_LIMIT and |R(lambda h)| <= 1 for all eigenvalues."""
-        lam = np.linalg.eigvals(a)
-        lmax = float(np.max(np.abs(lam))) if lam.size else 0.0
+        return ModalBeamCable._substeps_for(ModalBeamCable._eigenvalues(a), dt)
+
+    def _step_substeps(self, a, dt):
+        """``rk4_substeps(a, dt)`` with the constant torsion eigenvalues taken from the constructor."""
+        if self._ix_no_torsion is None:
+            return self.rk4_substeps(a, dt)
+        return self._substeps_for(self._eigenvalues(a[self._ix_no_torsion]) + self._lam_torsion, dt)
+
+    @staticmethod
+    def _eigenvalues(a):
+        """Eigenvalues of a, one of each conjugate pair (|R(conj z)| = |R(z)| in the sub-step rule), as Python
+        complex numbers (np.linalg.eigvals by LAPACK without its per-call overhead)."""
+        if not np.isfinite(a).all():
+            raise StateError('modal_beam: the step matrix is not finite')
+        wr, wi, _, _, info = _dgeev(a, 0, 0)
+        if info != 0:
+            raise StateError(f'modal_beam: eigenvalues of the step matrix did not converge (LAPACK info {info})')
+        return [complex(re, im) for re, im in zip(wr.tolist(), wi.tolist()) if im >= 0.0]
+
+    @staticmethod
+    def _substeps_for(lam, dt):
+        """The sub-step rule for the eigenvalues lam (Python complex numbers: for a few of them cheaper than numpy
+        calls, and the same IEEE operations as the array expressions)."""
+        lmax = max(map(abs, lam)) if lam else 0.0
         n = max(1, int(math.ceil(dt * lmax / RK4_IMAG_LIMIT - 1e-12)))
         while n < MAX_SUBSTEPS:
-            z = lam * (dt / n)
-            r = 1 + z + z * z / 2 + z**3 / 6 + z**4 / 24
-            if np.all(np.abs(r) <= 1.0 + 1e-12):
+            s = dt / n
+            for lam_k in lam:
+                z = lam_k * s
+                if abs(1 + z + z * z / 2 + z**3 / 6 + z**4 / 24) > 1.0 + 1e-12:
+                    break
+            else:
                 return n
             n += 1
         raise StateError(f'modal_beam: no stable RK4 sub-step found below {MAX_SUBSTEPS} sub-steps')
 
     def step(self, t, dt, ends, env):
         self._check_ends(ends)
-        if not (isinstance(dt, (int, float, np.floating, np.integer)) and np.isfinite(dt) and dt > 0):
+        if not (isinstance(dt, (int, float, np.floating, np.integer)) and math.isfinite(dt) and dt > 0):
             raise ConfigError(f'modal_beam step dt must be a finite number > 0 s, got {dt!r}')
-        nq, L = self.nq, self.length_m
+        nq = self.nq
         y0 = self._y
         fr = self._frame(ends)
-        rho0 = self._displacements(y0[:nq], y0[nq:])[0]
-        ea = self._env(env, fr.r_o + rho0 @ fr.c)
+        kin0 = self._state_kinematics()
+        ea = self._env(env, fr.r_o + kin0.rho @ fr.c)
         self._last_env = ea
-        a, pt, bq0, c_l, ev0 = self.linear_system(y0, fr, ea)
+        a, pt, bq0, c_l, ev0 = self.linear_system(y0, fr, ea, kin=kin0)
         f_ac0, m_ac0, f_cd0 = self._end_forces(y0, fr, ev0)
-        n_sub = self.rk4_substeps(a, dt)
+        n_sub = self._step_substeps(a, dt)
         h = dt / n_sub
-        taus = np.arange(2 * n_sub + 1) * (0.5 * h)
-        r_o, v_o, cs, r_cd, v_cd = self._frames_at(ends, taus)
-        k, c = self.joint_stiffness_Npm, self.joint_damping_Nspm
-        w = fr.w
-        d = np.einsum('nij,nj->ni', cs, r_cd - r_o) - c_l
-        dv = np.einsum('nij,nj->ni', cs, v_cd - v_o) - _cross(w, c_l)
-        fj = k * d + c * dv                                                       # (T, 3), q-independent part
-        qb = bq0[None, :] + fj @ pt + taus[:, None] * ev0['ja'][None, :]
+        if self._taus[:2] != (n_sub, dt):                                       # sub-step stage times
+            self._taus = (n_sub, dt, np.arange(2 * n_sub + 1) * (0.5 * h))
+        taus = self._taus[2]
+        dd, fr1 = self._relative_paths(ends, fr, taus)
+        dd[:, 0] -= c_l                                                         # joint stretch and its rate
+        if fr.rotating:
+            dd[:, 1] -= _cross(fr.w, c_l)
+        qb = (self._kc_joint @ dd) @ pt                                         # k d + c d' on the tip, (T, nq)
+        qb += bq0
+        qb += taus[:, None] * ev0['ja']
         b = np.zeros((taus.size, 2 * nq))
-        b[:, nq:] = qb @ self._minv.T
-        y = y0.copy()
+        b[:, nq:] = qb @ self._minv_t
+        y = y0
+        h2, h6 = 0.5 * h, h / 6.0
         for i in range(n_sub):
-            j = 2 * i
-            k1 = a @ y + b[j]
-            k2 = a @ (y + 0.5 * h * k1) + b[j + 1]
-            k3 = a @ (y + 0.5 * h * k2) + b[j + 1]
-            k4 = a @ (y + h * k3) + b[j + 2]
-            y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        if not np.all(np.isfinite(y)):
+            b0, b1, b2 = b[2 * i], b[2 * i + 1], b[2 * i + 2]
+            k1 = a @ y + b0
+            k2 = a @ (y + h2 * k1) + b1
+            k3 = a @ (y + h2 * k2) + b1
+            k4 = a @ (y + h * k3) + b2
+            y = y + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if not np.isfinite(y).all():
             raise StateError('modal_beam step produced a non-finite state')
-        fr1 = _Frame(r_o[-1], v_o[-1], fr.a_o, cs[-1], w, r_cd[-1], v_cd[-1])
-        ev1 = self._evaluate(y, fr1, ea)
+        kin1 = self._point_kinematics(y)
+        ev1 = self._evaluate(y, fr1, ea, kin=kin1)
         f_ac1, _, f_cd1 = self._end_forces(y, fr1, ev1, moment=False)
         self._y = y
+        self._kin_cache = (y, kin1)
         self._initialized = True
-        eye = np.eye(3)
         outs = self._outputs_from(y, fr1, ev1, f_ac1)
         return CableStepResult(f_ac0, m_ac0, f_cd0, (f_ac1 - f_ac0) / dt, (f_cd1 - f_cd0) / dt,
-                               -k * eye, -c * eye, outs, n_sub)
+                               self._k_dev.copy(), self._c_dev.copy(), outs, n_sub)
 
     def _outputs_from(self, y, fr, ev, f_ac):
         nq, m = self.nq, self.mpl_kgpm
-        q, qd = y[:nq], y[nq:]
-        ia, iv, iw, it = self._ia, self._iv, self._iw, self._it
-        rho_l = ev['rho_l']
-        r_tip = fr.r_o + rho_l @ fr.c
-        gap = fr.r_cd - r_tip
-        strain = 0.5 * q @ self.stiffness_matrix @ q + 0.5 * self.joint_stiffness_Npm * gap @ gap
-        rho_g = np.stack((self._xg + self._ga @ q[ia], self._gb @ q[iv], self._gb @ q[iw]), axis=1)
-        rhod_g = np.stack((self._ga @ qd[ia], self._gb @ qd[iv], self._gb @ qd[iw]), axis=1)
-        v_g = fr.v_o + (rho_g @ _skew(fr.w).T + rhod_g) @ fr.c
-        kin = 0.5 * m * float(self._wg @ (v_g * v_g).sum(axis=1))
-        kin += 0.5 * self.polar_inertia_kgm * self.length_m * qd[it] @ self._si.rod_mass @ qd[it]
-        return CableOutputs(points_ecef_m=ev['r_pts'], tension_aircraft_N=float(fr.c[0] @ f_ac),
-                            tension_device_N=float(np.linalg.norm(ev['F_J'])), strain_energy_J=float(strain),
+        q = y[:nq]
+        gap = ev['gap']
+        if gap is None:
+            gap = fr.r_cd - (fr.r_o + ev['rho_l'] @ fr.c)
+        strain = q @ self._half_stiffness @ q + 0.5 * self.joint_stiffness_Npm * float(gap @ gap)
+        # kinetic energy at the Gauss points (without the foreshortening): v = C^T (c v_o + w x rho + rho')
+        g = ev['gauss'][:2, 3:] if 'gauss' in ev else y.reshape(2, nq) @ self._gauss_map[:, 3:]
+        v_g = g[1].reshape(-1, 3) + fr.v_oc
+        if fr.rotating:
+            v_g += (g[0].reshape(-1, 3) + self._xg_pts) @ fr.om_t
+        kin = 0.5 * m * float(self._wg @ np.vecdot(v_g, v_g))
+        qd_t = y[nq:][self._it]
+        kin += float(qd_t @ self._half_torsion_mass @ qd_t)
+        f_j = ev['F_J']
+        tip_v, tip_w, tip_u, tip_t = (self._tip_map @ q).tolist()
+        return CableOutputs(points_ecef_m=fr.r_o + ev['rho'] @ fr.c, tension_aircraft_N=float(fr.c[0] @ f_ac),
+                            tension_device_N=math.sqrt(float(f_j @ f_j)), strain_energy_J=float(strain),
                             kinetic_energy_J=float(kin), elastic_coordinates=q.copy(),
-                            tip_deflection_xy_m=float(self._phi_l @ q[iv]),
-                            tip_deflection_xz_m=float(self._phi_l @ q[iw]),
-                            tip_lengthening_m=float(self._psi_l @ q[ia]),
-                            tip_torsion_rad=float(self._psi_l @ q[it]))
+                            tip_deflection_xy_m=tip_v, tip_deflection_xz_m=tip_w, tip_lengthening_m=tip_u,
+                            tip_torsion_rad=tip_t)
 
     def outputs(self, ends, env=None):
         """Outputs for the current state; ``env`` defaults to the environment of the last step/derivative
@@ -619,14 +818,14 @@ class ModalBeamCable(CableModel):
         self._check_ends(ends)
         fr = self._frame(ends)
         y = self._y
+        kin = self._state_kinematics()
         if env is not None:
-            rho = self._displacements(y[:self.nq], y[self.nq:])[0]
-            ea = self._env(env, fr.r_o + rho @ fr.c)
+            ea = self._env(env, fr.r_o + kin.rho @ fr.c)
         elif self._last_env is not None:
             ea = self._last_env
         else:
             raise ConfigError('modal_beam.outputs needs env before the first step/derivative')
-        ev = self._evaluate(y, fr, ea)
+        ev = self._evaluate(y, fr, ea, kin=kin)
         f_ac, _, _ = self._end_forces(y, fr, ev, moment=False)
         return self._outputs_from(y, fr, ev, f_ac)
 
