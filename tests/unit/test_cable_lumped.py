@@ -390,3 +390,121 @@ def test_coriolis_in_rotating_earth():
     centrifugal = -np.cross(w, np.cross(w, pts))
     coriolis = -2.0 * np.cross(w, ned((100.0, 0.0, 0.0)))
     assert np.allclose(a_rot - a_fix, centrifugal + coriolis, rtol=1e-9, atol=1e-12)
+
+
+def _plain_jacobian_step(cab, dt, ends, g, rho, wind, omega):
+    """The 'jacobian' macro step written plainly (a batch of 7 full chains, no work arrays or light cone):
+    (f_ac0, f_cd0, f_ac1, f_cd1, K, C, state y(t+dt), state Jacobian), for a state without a pending
+    correction."""
+    from iac_core.cable.base import end_paths
+    from iac_core.cable.drag import drag_forces_core
+    from iac_core.cable.lumped_mass import _drag_jacobian_one
+    p, n, eps = cab.params, cab.n_segments, cab.JACOBIAN_EPS_M
+    n_sub = cab.substeps_for(dt)
+    h = dt / n_sub
+    taus = h * np.arange(n_sub + 1)
+    ra, va, rc, vc = end_paths(p, ends, taus)
+    s = taus / dt
+    pk, pkd = np.stack((s**3, s**4)), np.stack((3.0 * s**2, 4.0 * s**3)) / dt
+    pc = np.empty((7, n_sub + 1, 6))
+    pc[:] = np.hstack((rc, vc))
+    for k in range(2):
+        for j in range(3):
+            pc[1 + 3 * k + j, :, j] += eps * pk[k]
+            pc[1 + 3 * k + j, :, 3 + j] += eps * pkd[k]
+    x0 = np.vstack((np.hstack((ra[0], va[0])), np.hstack((cab._r, cab._v)), np.hstack((rc[0], vc[0]))))
+    q = 0.5 * cab._diam * rho[1:-1] * cab.l0_m
+    ext = cab.m_node_kg * g[1:-1] + drag_forces_core(x0[1:-1, 3:] - wind[1:-1], x0[2:, :3] - x0[:-2, :3],
+                                                      q * p.cd_normal, q * (p.cd_tangential * np.pi))
+    wx = np.array([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]], [-omega[1], omega[0], 0.0]])
+    cor_t = (-2.0 * cab.m_node_kg) * wx.T                       # f_cor = -2 m w x v = v @ cor_t
+    xb = np.broadcast_to(x0, (7, n + 1, 6)).copy()
+    f_seg = np.empty((7, n_sub + 1, 3))
+    ends_fs = []
+    for i in range(n_sub + 1):
+        d, dv = xb[:, 1:, :3] - xb[:, :-1, :3], xb[:, 1:, 3:] - xb[:, :-1, 3:]
+        ln = np.maximum(np.sqrt(np.einsum('bij,bij->bi', d, d)), 1e-12)
+        ten = cab.k_seg_Npm * (ln - cab.l0_m) + cab.c_seg_Nspm * np.einsum('bij,bij->bi', d, dv) / ln
+        fs = (np.maximum(ten, 0.0) * (ln > cab.l0_m) / ln)[..., None] * d
+        f_seg[:, i] = fs[:, -1]
+        if i in (0, n_sub):
+            ends_fs.append((fs[0, 0], fs[0, -1], xb[0].copy()))
+        if i == n_sub:
+            break
+        xb[:, 1:-1, 3:] += (h / cab.m_node_kg) * (fs[:, 1:] - fs[:, :-1] + ext + xb[:, 1:-1, 3:] @ cor_t)
+        xb[:, 1:-1, :3] += h * xb[:, 1:-1, 3:]
+        xb[:, 0], xb[:, -1] = np.hstack((ra[i + 1], va[i + 1])), pc[:, i + 1]
+    dfs = -(f_seg[1:] - f_seg[0]) / eps
+    design = np.concatenate((np.stack((pk[0], pkd[0]), axis=1), np.stack((pk[1], pkd[1]), axis=1)))
+    kmat, cmat = np.empty((3, 3)), np.empty((3, 3))
+    for j in range(3):
+        sol = np.linalg.lstsq(design, np.concatenate((dfs[j], dfs[3 + j])), rcond=None)[0]
+        kmat[:, j], cmat[:, j] = sol
+    qe = 0.5 * cab._diam * cab.drag_length_m[0] * rho[[0, -1]]
+    forces = []
+    for fs_ac, fs_cd, x in ends_fs:
+        fd = drag_forces_core(x[[0, -1], 3:] - wind[[0, -1]], np.stack((x[1, :3] - x[0, :3], x[-1, :3] - x[-2, :3])),
+                              qe * p.cd_normal, qe * (p.cd_tangential * np.pi))
+        forces += [fs_ac + cab.node_mass_kg[0] * g[0] + fd[0], cab.node_mass_kg[0] * g[-1] - fs_cd + fd[1]]
+    d_cd = x0[-1, :3] - x0[-2, :3]
+    cmat = cmat + _drag_jacobian_one(vc[0] - wind[-1], d_cd / np.linalg.norm(d_cd), qe[1] * p.cd_normal,
+                                     qe[1] * p.cd_tangential * np.pi)
+    yb = np.concatenate((xb[:, 1:-1, :3].reshape(7, -1), xb[:, 1:-1, 3:].reshape(7, -1)), axis=1)
+    return forces + [kmat, cmat, yb[0], (yb[1:] - yb[0]).T / eps]
+
+
+@pytest.mark.parametrize('n_seg, dt, omega', [(20, 0.02, (0.0, 0.0, 7.292115e-5)), (20, 0.02, (1e-5, -2e-5, 7e-5)),
+                                              (3, 0.1, (0.0, 0.0, 7.292115e-5))])
+def test_jacobian_step_matches_the_plain_batch_formula(n_seg, dt, omega):
+    """The 'jacobian' step (work arrays, flat component-major layout, light cone of the perturbed paths,
+    float arithmetic for the end pieces) against the plain formula of ``_plain_jacobian_step``: the same
+    operations, so the same floats up to the order of a few sums (agreement to 1e-9; measured: bit for bit
+    but for f(t+dt), compared via the returned rate).
+    A cable near the origin (small coordinates: little rounding), stretched to the CD, with random node
+    offsets (1 cm, 0.1 m/s: taut and slack segments), drag, the Earth rate along z (the fast Coriolis path)
+    or general; (3, 0.1 s): more sub-steps than segments."""
+    from types import SimpleNamespace
+    from iac_core.cable.base import AircraftEnd
+    params = CableParams(phi_rad=0.3)
+    v_ac = np.array([150.0, 10.0, -5.0])
+    ac = AircraftEnd(np.zeros(3), v_ac, np.eye(3), a_ecef_mps2=np.array([0.5, 0.0, -0.3]))
+    r_att, _, c_ce = cable_frame(params, ac)
+    ends = CableEnds(ac, DeviceEnd(r_att + 1.001 * params.length_m * c_ce[0] + np.array([0.0, 2.0, 1.0]),
+                                   v_ac + np.array([0.0, 1.0, 0.5]), np.array([0.0, 0.2, -1.0])))
+    cab = LumpedMassCable(params, n_seg, omega_ecef_radps=omega)
+    cab.initialize(ends, mode='straight')
+    y = cab.get_state()
+    rng = np.random.default_rng(3)
+    cab.set_state(y + np.concatenate((rng.normal(0.0, 0.01, y.size // 2), rng.normal(0.0, 0.1, y.size // 2))))
+    n_pts = n_seg + 1
+    g = np.tile([0.0, 0.0, -9.8], (n_pts, 1)) + rng.normal(0.0, 1e-3, (n_pts, 3))
+    rho, wind = np.linspace(0.3, 0.31, n_pts), np.tile([-20.0, 5.0, 0.0], (n_pts, 1))
+    plain = _plain_jacobian_step(cab, dt, ends, g, rho, wind, np.asarray(omega))
+    res = cab.step(0.0, dt, ends, SimpleNamespace(gravity_ecef_mps2=g, density_kgpm3=rho, wind_ecef_mps=wind))
+    fast = [res.force_on_aircraft_ecef_N, res.force_on_device_ecef_N,
+            res.force_on_aircraft_ecef_N + dt * res.force_rate_aircraft_ecef_Nps,
+            res.force_on_device_ecef_N + dt * res.force_rate_device_ecef_Nps,
+            res.stiffness_device_Npm, res.damping_device_Nspm, cab.get_state(), cab._corr[0]]
+    for a, b in zip(plain, fast):
+        assert np.allclose(a, b, rtol=0, atol=1e-9 * np.abs(a).max())
+
+
+def test_copied_cable_steps_like_the_original():
+    """A deep copy (or pickle) of a stepped cable carries no work arrays of the 'jacobian' step (views into each
+    other) and steps exactly like the original."""
+    import copy
+    import pickle
+    env = flat_env(RHO_12KM, g=G0)
+    ac = aircraft(v_ned=(V_TOW, 0.0, 0.0))
+    r_att, _, c_ce = cable_frame(CableParams(), ac)
+    ends = CableEnds(ac, DeviceEnd(r_att + 300.3 * c_ce[0], ac.v_ecef_mps))
+    cab = LumpedMassCable(CableParams(), 10)
+    cab.initialize(ends, env)
+    cab.step(0.0, 0.02, ends, env)
+    twins = (copy.deepcopy(cab), pickle.loads(pickle.dumps(cab)))
+    a = cab.step(0.02, 0.02, ends, env)
+    for twin in twins:
+        b = twin.step(0.02, 0.02, ends, env)
+        assert np.array_equal(a.stiffness_device_Npm, b.stiffness_device_Npm)
+        assert np.array_equal(a.force_on_device_ecef_N, b.force_on_device_ecef_N)
+        assert np.array_equal(cab.get_state(), twin.get_state())

@@ -85,6 +85,10 @@ def drag_forces_core(v_rel, tangents, k_normal, k_tangential):
     """The drag formula without checks (hot loops): F = -k_n |v_n| v_n - k_t |v_t| v_t (N, 3) with
     k_n = 1/2 rho Cd_n d l, k_t = 1/2 rho Cd_t pi d l (scalars or (N,)), v_rel = v - wind (N, 3) and any
     non-unit tangents (N, 3) (a zero tangent gives v_n = v_rel); ``k_tangential=None`` means zero."""
+    if (type(v_rel) is np.ndarray and type(tangents) is np.ndarray and v_rel.shape == tangents.shape
+            and v_rel.ndim == 2 and v_rel.flags.c_contiguous and tangents.flags.c_contiguous
+            and v_rel.dtype == np.float64 and tangents.dtype == np.float64):
+        return _drag_forces_c(v_rel, tangents, k_normal, k_tangential)
     tn = np.sqrt(np.einsum('ij,ij->i', tangents, tangents))
     u = tangents / np.maximum(tn, 1e-300)[:, None]
     vt_s = np.einsum('ij,ij->i', v_rel, u)
@@ -94,6 +98,40 @@ def drag_forces_core(v_rel, tangents, k_normal, k_tangential):
     f = -(k_normal * vn)[:, None] * v_n
     if k_tangential is not None:
         f -= (k_tangential * np.abs(vt_s))[:, None] * v_t
+    return f
+
+
+def _rowdot(p):
+    """Row sums (N,) of the (N, 3) products p in the order np.einsum('ij,ij->i', a, b) adds them for C-ordered
+    float64 (N, 3) operands, (p0 + p2) + p1 (another memory layout can make einsum add in another order)."""
+    s = p[:, 0] + p[:, 2]
+    s += p[:, 1]
+    return s
+
+
+def _drag_forces_c(v_rel, tangents, k_normal, k_tangential):
+    """``drag_forces_core`` for C-ordered float64 inputs: the same operations (and floats) in fewer numpy
+    calls (einsum's row sums as ``_rowdot``, in-place updates)."""
+    p = tangents * tangents
+    tn = _rowdot(p)
+    np.sqrt(tn, out=tn)
+    np.maximum(tn, 1e-300, out=tn)
+    u = tangents / tn[:, None]                  # unit tangents
+    np.multiply(v_rel, u, out=p)
+    vt_s = _rowdot(p)                           # v . u
+    v_t = vt_s[:, None] * u
+    v_n = v_rel - v_t
+    np.multiply(v_n, v_n, out=p)
+    kvn = _rowdot(p)
+    np.sqrt(kvn, out=kvn)
+    kvn *= k_normal
+    np.negative(kvn, out=kvn)                   # -k_n |v_n|
+    f = kvn[:, None] * v_n
+    if k_tangential is not None:
+        np.abs(vt_s, out=vt_s)
+        vt_s *= k_tangential                    # k_t |v_t|
+        np.multiply(vt_s[:, None], v_t, out=v_t)
+        f -= v_t
     return f
 
 
