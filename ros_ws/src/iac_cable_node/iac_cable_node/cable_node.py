@@ -10,7 +10,6 @@ from rcl_interfaces.msg import SetParametersResult
 
 from iac_core.errors import ConfigError
 from iac_interfaces.msg import CableState, EnvRequest, EnvSample, InterfaceForce, VehicleState
-from iac_sim import conversions as C
 from iac_sim import topics as T
 from iac_sim.builder import build
 from iac_sim.lockstep import Participant, participant_main
@@ -50,12 +49,12 @@ class CableNode(Participant):
         self.add_input(T.ENV_SAMPLE, EnvSample, 'env')
 
     def on_tick(self, k, t_ns):
-        self.req_pub.publish(C.fill(EnvRequest(), self.core.tick(k, t_ns)))
+        self.req_pub.publish_fields(self.core.tick(k, t_ns))
 
     def on_step(self, k, t_ns, inputs):
         force, state = self.core.step(k, t_ns, inputs['ac'], inputs['cd'], inputs['env'], last=self.is_last_step(k))
-        self.force_pub.publish(C.fill(InterfaceForce(), force))
-        self.state_pub.publish(C.fill(CableState(), state))
+        self.force_pub.publish_fields(force)
+        self.state_pub.publish_fields(state)
 
 
 def make_participant(name=None, parameter_overrides=None, context=None, use_global_arguments=True):

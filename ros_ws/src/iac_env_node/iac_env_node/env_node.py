@@ -64,7 +64,7 @@ class EnvNode(Participant):
             pts[v] = (p.x, p.y, p.z)
         for r in self.point_requesters:
             pts[r] = inputs[f'request:{r}'].points_ecef
-        self.pub.publish(C.fill(EnvSample(), self.core.serve(k, t_ns, pts)))
+        self.pub.publish_fields(self.core.serve(k, t_ns, pts))
         self._k = k
 
     def _on_query(self, request):

@@ -20,10 +20,15 @@ float64[] density                   # [kg/m^3] N
 float64[] speed_of_sound            # [m/s] N
 float64[] dynamic_viscosity         # [Pa s] N
 float64[] wind_ecef                 # [m/s] 3N, air velocity relative to the Earth surface, ECEF
-# Gradients for iac_core's LinearizedEnvironment (empty when the server was asked for no gradients)
-float64[] gravity_gradient_ecef     # [1/s^2] 9N, d gravity_ecef / d r_ecef, row-major per point
-float64[] d_temperature_dalt        # [K/m] N
-float64[] d_pressure_dalt           # [Pa/m] N
-float64[] d_density_dalt            # [kg/m^4] N
-float64[] d_speed_of_sound_dalt     # [1/s] N
-float64[] d_dynamic_viscosity_dalt  # [Pa s/m] N
+# Gradients for iac_core's LinearizedEnvironment: G values per quantity (9G for the matrix). Either at every point
+# (G = N; e.g. a GetEnvironment answer with with_gradients) or, as /env/sample carries them, for the points of the
+# single-point requesters only (the vehicles, whose LinearizedEnvironment expands about their one point), in
+# requester order: G = number of single-point requesters; a multi-point requester (the cable, which uses the
+# sampled values at each of its points) gets none. Empty when the server was asked for no gradients.
+# Decoding: iac_sim.conversions.env_from_msg.
+float64[] gravity_gradient_ecef     # [1/s^2] 9G, d gravity_ecef / d r_ecef, row-major per point
+float64[] d_temperature_dalt        # [K/m] G
+float64[] d_pressure_dalt           # [Pa/m] G
+float64[] d_density_dalt            # [kg/m^4] G
+float64[] d_speed_of_sound_dalt     # [1/s] G
+float64[] d_dynamic_viscosity_dalt  # [Pa s/m] G

@@ -29,7 +29,7 @@ from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTi
 
 from . import topics as T
 from .lockstep import (END_PREFIX, GOODBYE_STEP, NS_PER_S, Agent, LightTick, as_msg, clock_cdr, parse_ack,
-                       participant_main, time_msg)
+                       participant_main, tick_cdr, time_msg)
 
 EXIT_CODES = {RunStatus.DONE: 0, RunStatus.FAILED: 1, RunStatus.STOPPED: 2}
 STATE_NAMES = {RunStatus.WAITING: 'waiting', RunStatus.RUNNING: 'running', RunStatus.DONE: 'done',
@@ -155,11 +155,10 @@ class ClockMaster(Agent):
         t_ns = k * self.dt_ns
         self._t_tick = time.monotonic()
         dt, last = self.dt_ns, self.last_step
-        # /clock: its canonical CDR is built with struct (the recorder writes these bytes in single mode);
-        # the tick: a LightTick for in-process participants, a StepTick message over DDS.
-        self._clock_pub.publish_data(clock_cdr(t_ns), lambda: Clock(clock=time_msg(t_ns)))
-        self._tick_pub.publish_light(LightTick(k, t_ns, dt, last),
-                                     lambda: StepTick(stamp=time_msg(t_ns), step=k, t_ns=t_ns, dt_ns=dt, last_step=last))
+        # /clock and the tick: their canonical CDR built with struct, published as these bytes (no rosidl message;
+        # the recorder writes the /clock bytes); in a composed process the participants get a LightTick.
+        self._clock_pub.publish_bytes(clock_cdr(t_ns))
+        self._tick_pub.publish_light(LightTick(k, t_ns, dt, last), lambda: tick_cdr(k, t_ns, dt, last))
 
     def _on_ack(self, buf):
         step, participant, error = parse_ack(buf)

@@ -1,9 +1,11 @@
 """iac_core records <-> iac_interfaces message fields (pure Python: no rclpy, no rosbags needed).
 
 Every ``*_fields`` function returns a plain nested dict ``{field: value}`` of one message (sub-messages as dicts,
-arrays as lists/numpy arrays). Two adapters turn such a dict into a message object:
+arrays as lists/numpy arrays). The nodes publish such a dict as it is (``lockstep.Output.publish_fields``:
+``iac_sim.cdr.fields_encoder`` encodes it straight into canonical CDR, the bytes of ``fill(cls(), fields)``);
+two adapters turn it into a message object:
 
-* :func:`fill` sets the fields on an rclpy message instance (the nodes),
+* :func:`fill` sets the fields on an rclpy message instance,
 * :func:`to_rosbags` builds a rosbags message dataclass from a typestore (``monolithic_bag``, tests),
 
 so the distributed nodes and the offline (monolithic) bag writer produce identical payloads from identical inputs.
@@ -203,8 +205,25 @@ def command_from_msg(msg):
 
 
 # ----------------------------------------------------------------------------------------------- environment
-def env_sample_fields(step, t_ns, requesters, counts, points, sample, gradients=None):
-    """EnvSample fields for the batched points (requester i owns counts[i] consecutive points)."""
+def env_gradient_points(counts):
+    """Indices of the points whose gradients an EnvSample carries, given the requesters' point counts: the points
+    of the single-point requesters (the vehicles: LinearizedEnvironment expands about one point), in requester
+    order; a multi-point requester (the cable samples each of its points) gets none. (EnvSample.msg; the decoding
+    side is :func:`env_from_msg`.)"""
+    out, a = [], 0
+    for c in counts:
+        c = int(c)
+        if c == 1:
+            out.append(a)
+        a += c
+    return out
+
+
+def env_sample_fields(step, t_ns, requesters, counts, points, sample, gradients=None, gradient_points=None):
+    """EnvSample fields for the batched points (requester i owns counts[i] consecutive points).
+
+    ``gradients`` (EnvGradients of every point, or None): sent for the points ``gradient_points`` (indices, e.g.
+    :func:`env_gradient_points`; None: every point)."""
     counts = [int(c) for c in counts]
     first = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(int).tolist() if counts else []
     s = sample
@@ -219,10 +238,20 @@ def env_sample_fields(step, t_ns, requesters, counts, points, sample, gradients=
          'wind_ecef': np.asarray(s.wind_ecef_mps).reshape(-1)}
     if gradients is not None:
         g = gradients
-        f.update({'gravity_gradient_ecef': np.asarray(g.gravity_gradient_ecef_ps2).reshape(-1),
-                  'd_temperature_dalt': g.d_temperature_d_alt_Kpm, 'd_pressure_dalt': g.d_pressure_d_alt_Papm,
-                  'd_density_dalt': g.d_density_d_alt_kgpm4, 'd_speed_of_sound_dalt': g.d_speed_of_sound_d_alt_ps,
-                  'd_dynamic_viscosity_dalt': g.d_dynamic_viscosity_d_alt_Paspm})
+        if gradient_points is None:
+            sel = slice(None)
+        else:
+            sel = list(gradient_points)
+            if sel == list(range(len(sel))):        # a leading run of points (the vehicles come first): a view
+                sel = slice(0, len(sel))
+            else:
+                sel = np.asarray(sel, dtype=int)
+        f.update({'gravity_gradient_ecef': np.asarray(g.gravity_gradient_ecef_ps2)[sel].reshape(-1),
+                  'd_temperature_dalt': np.asarray(g.d_temperature_d_alt_Kpm)[sel],
+                  'd_pressure_dalt': np.asarray(g.d_pressure_d_alt_Papm)[sel],
+                  'd_density_dalt': np.asarray(g.d_density_d_alt_kgpm4)[sel],
+                  'd_speed_of_sound_dalt': np.asarray(g.d_speed_of_sound_d_alt_ps)[sel],
+                  'd_dynamic_viscosity_dalt': np.asarray(g.d_dynamic_viscosity_d_alt_Paspm)[sel]})
     for k in ('lat', 'lon', 'alt', 'temperature', 'pressure', 'density', 'speed_of_sound', 'dynamic_viscosity',
               'd_temperature_dalt', 'd_pressure_dalt', 'd_density_dalt', 'd_speed_of_sound_dalt',
               'd_dynamic_viscosity_dalt'):
@@ -231,54 +260,97 @@ def env_sample_fields(step, t_ns, requesters, counts, points, sample, gradients=
     return f
 
 
-def _arr(msg, name, shape):
-    return np.asarray(getattr(msg, name), dtype=float).reshape(shape)
-
-
-def env_from_msg(msg, requester):
-    """(EnvSample, EnvGradients or None) of one requester's points from an EnvSample message.
-
-    Gravitation gradients are not transmitted (only gravity incl. centrifugal); the returned EnvGradients holds the
-    gravity gradient in both fields (only ``gravity_gradient_ecef_ps2`` is used by LinearizedEnvironment.sample
-    for the dynamics, which use ``gravity_ecef_mps2``)."""
-    from iac_core.environment import EnvGradients, EnvSample
+def _requester_points(msg, requester):
+    """(first point, point count, index of its first gradient or None) of a requester in an EnvSample message."""
     names = list(msg.requesters)
     try:
         i = names.index(requester)
     except ValueError:
         raise KeyError(f'EnvSample of step {msg.step} has no points for {requester!r} (has {names})') from None
-    a = int(msg.first_point[i])
-    n = int(msg.point_count[i])
-    sl = slice(a, a + n)
+    counts = msg.point_count
+    a, n = int(msg.first_point[i]), int(counts[i])
+    n_grad = len(msg.d_density_dalt)
+    if not n_grad:
+        return a, n, None
+    if n_grad == len(msg.lat):                # gradients at every point (all single-point requesters, or a
+        return a, n, a                        # server that sends them everywhere)
+    if n != 1:
+        return a, n, None                     # multi-point requesters get no gradients (env_gradient_points)
+    return a, n, sum(1 for c in counts[:i] if int(c) == 1)
 
-    def per(name):
-        return np.asarray(getattr(msg, name), dtype=float)[sl]
 
-    def vec(name, k=3):
-        return np.asarray(getattr(msg, name), dtype=float)[3 * a * (k // 3):3 * (a + n) * (k // 3)].reshape(n, *(
-            (3,) if k == 3 else (3, 3)))
+_F64 = np.float64
 
-    smp = EnvSample(per('lat'), per('lon'), per('alt'),
-                    np.asarray(msg.dcm_ned_from_ecef, dtype=float)[9 * a:9 * (a + n)].reshape(n, 3, 3),
-                    vec('gravitation_ecef'), vec('gravity_ecef'), per('temperature'), per('pressure'),
-                    per('density'), per('speed_of_sound'), per('dynamic_viscosity'), vec('wind_ecef'))
+
+def env_from_msg(msg, requester):
+    """(EnvSample, EnvGradients or None) of one requester's points from an EnvSample message.
+
+    Gradients: those the message carries for the requester (:func:`env_gradient_points`: single-point requesters),
+    else None. Gravitation gradients are not transmitted (only gravity incl. centrifugal); the returned
+    EnvGradients holds the gravity gradient in both fields (only ``gravity_gradient_ecef_ps2`` is used by
+    LinearizedEnvironment.sample for the dynamics, which use ``gravity_ecef_mps2``)."""
+    from iac_core.environment import EnvGradients, EnvSample
+    a, n, ga = _requester_points(msg, requester)
+    if n == 1:
+        return _env_point_from_msg(msg, a, ga, EnvSample, EnvGradients)
+    b = a + n
+    asarray = np.asarray
+
+    def per(name, lo=a, hi=b):
+        return asarray(getattr(msg, name), dtype=_F64)[lo:hi]
+
+    def vec(name, k, lo=a, hi=b):
+        return asarray(getattr(msg, name), dtype=_F64)[k * lo:k * hi].reshape((n, 3) if k == 3 else (n, 3, 3))
+
+    smp = EnvSample(per('lat'), per('lon'), per('alt'), vec('dcm_ned_from_ecef', 9), vec('gravitation_ecef', 3),
+                    vec('gravity_ecef', 3), per('temperature'), per('pressure'), per('density'),
+                    per('speed_of_sound'), per('dynamic_viscosity'), vec('wind_ecef', 3))
     grads = None
-    if len(msg.d_density_dalt):
-        gg = np.asarray(msg.gravity_gradient_ecef, dtype=float)[9 * a:9 * (a + n)].reshape(n, 3, 3)
-        grads = EnvGradients(gg, gg, per('d_temperature_dalt'), per('d_pressure_dalt'), per('d_density_dalt'),
-                             per('d_speed_of_sound_dalt'), per('d_dynamic_viscosity_dalt'))
+    if ga is not None:
+        gb = ga + n
+        gg = vec('gravity_gradient_ecef', 9, ga, gb)
+        grads = EnvGradients(gg, gg, per('d_temperature_dalt', ga, gb), per('d_pressure_dalt', ga, gb),
+                             per('d_density_dalt', ga, gb), per('d_speed_of_sound_dalt', ga, gb),
+                             per('d_dynamic_viscosity_dalt', ga, gb))
     return smp, grads
+
+
+_POINT_SCALARS = ('lat', 'lon', 'alt', 'temperature', 'pressure', 'density', 'speed_of_sound', 'dynamic_viscosity')
+_POINT_VECTORS = ('gravitation_ecef', 'gravity_ecef', 'wind_ecef')
+_POINT_GRADIENTS = ('d_temperature_dalt', 'd_pressure_dalt', 'd_density_dalt', 'd_speed_of_sound_dalt',
+                    'd_dynamic_viscosity_dalt')
+
+
+def _env_point_from_msg(msg, a, ga, EnvSample, EnvGradients):
+    """env_from_msg of a requester with one point (index a; gradients at index ga or None): the same arrays, built
+    from one gather per kind instead of one slice per field (the vehicles' per-step decode)."""
+    array = np.array
+    sc = array([getattr(msg, f)[a] for f in _POINT_SCALARS], dtype=_F64)
+    i3 = 3 * a
+    vec = array([getattr(msg, f)[i3:i3 + 3] for f in _POINT_VECTORS], dtype=_F64)      # (3 vectors, 3)
+    c = array(msg.dcm_ned_from_ecef[9 * a:9 * a + 9], dtype=_F64).reshape(1, 3, 3)
+    smp = EnvSample(sc[0:1], sc[1:2], sc[2:3], c, vec[0:1], vec[1:2], sc[3:4], sc[4:5], sc[5:6], sc[6:7], sc[7:8],
+                    vec[2:3])
+    if ga is None:
+        return smp, None
+    d = array([getattr(msg, f)[ga] for f in _POINT_GRADIENTS], dtype=_F64)
+    gg = array(msg.gravity_gradient_ecef[9 * ga:9 * ga + 9], dtype=_F64).reshape(1, 3, 3)
+    return smp, EnvGradients(gg, gg, d[0:1], d[1:2], d[2:3], d[3:4], d[4:5])
 
 
 def linearized_env_from_msg(msg, requester, omega_ecef_radps, r_ref_ecef_m=None):
     """iac_core LinearizedEnvironment about the requester's (single) point of an EnvSample message."""
     from iac_core.environment import LinearizedEnvironment
     smp, grads = env_from_msg(msg, requester)
-    r = np.asarray(msg.points_ecef, dtype=float)
-    i = list(msg.requesters).index(requester)
-    a = int(msg.first_point[i])
-    r_ref = r[3 * a:3 * a + 3] if r_ref_ecef_m is None else r_ref_ecef_m
-    return LinearizedEnvironment(smp.point(0), grads.point(0), r_ref, omega_ecef_radps)
+    if len(smp) != 1 or grads is None:
+        from iac_core.errors import StateError
+        raise StateError(f'EnvSample of step {msg.step}: requester {requester!r} has {len(smp)} points and '
+                       f'{"no " if grads is None else ""}gradients; a LinearizedEnvironment needs one point with '
+                       'gradients')
+    if r_ref_ecef_m is None:
+        a = int(msg.first_point[list(msg.requesters).index(requester)])
+        r_ref_ecef_m = np.asarray(msg.points_ecef, dtype=float)[3 * a:3 * a + 3]
+    return LinearizedEnvironment(smp, grads, r_ref_ecef_m, omega_ecef_radps)
 
 
 # ----------------------------------------------------------------------------------------------- cable

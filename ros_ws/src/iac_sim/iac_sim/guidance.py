@@ -189,18 +189,17 @@ def _participant_class():
         def on_step(self, k, t_ns, inputs):
             states = {v: C.StateView(inputs[v]) for v in self.vehicles}
             for v, f in _commands_out(self.law, k, t_ns, states, self.name).items():
-                self.pubs[v].publish(C.fill(VehicleCommand(), f))
+                self.pubs[v].publish_fields(f)
 
     return GuidanceNode
 
 
 def _free_agent_class():
-    from rclpy.serialization import deserialize_message
-
     from iac_interfaces.msg import RunStatus, VehicleCommand, VehicleState
 
     from . import conversions as C
     from . import topics as T
+    from .cdr import decoder
     from .lockstep import Agent, stamp_ns
 
     class FreeGuidanceAgent(Agent):
@@ -219,7 +218,7 @@ def _free_agent_class():
                          for v in self.spec.controls}   # framework publisher: in-process delivery in single mode
 
         def _on_status(self, buf):
-            m = deserialize_message(buf, RunStatus)
+            m = decoder(RunStatus)(buf)
             if m.state in (RunStatus.DONE, RunStatus.FAILED, RunStatus.STOPPED):
                 self.finish(0, m.message)
 
@@ -231,10 +230,11 @@ def _free_agent_class():
                 del self._buf[t]
                 for old in [x for x in self._buf if x < t]:
                     del self._buf[old]
-                states = {n: C.StateView(deserialize_message(b, VehicleState)) for n, b in got.items()}
+                dec = decoder(VehicleState)
+                states = {n: C.StateView(dec(b)) for n, b in got.items()}
                 k = states[self.vehicles[0]].step
                 for vv, f in _commands_out(self.law, k, t, states, self.name).items():
-                    self.pubs[vv].publish(C.fill(VehicleCommand(), f))
+                    self.pubs[vv].publish_fields(f)
 
     return FreeGuidanceAgent
 

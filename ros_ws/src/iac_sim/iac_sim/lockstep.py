@@ -34,7 +34,7 @@ from builtin_interfaces.msg import Time
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 
@@ -42,7 +42,7 @@ from iac_core.errors import ConfigError, StateError
 from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTick
 
 from . import topics as T
-from .cdr import decoder
+from .cdr import CanonicalBytes, decoder, encoder, fields_encoder
 
 NS_PER_S = 1_000_000_000
 REGISTER_PERIOD_S = 0.1        # resend period of Register until the master answers ready
@@ -55,7 +55,7 @@ END_PREFIX = 'end: '           # StepAck.error starting with this: a normal earl
 _STAMP_LE = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
 
-__all__ = ['NS_PER_S', 'GOODBYE_STEP', 'END_PREFIX', 'stamp_ns', 'stamp_of', 'f64_array', 'parse_tick', 'parse_ack', 'as_msg', 'Output', 'time_msg', 'header', 'Agent', 'Participant', 'Runner', 'NodeSpec',
+__all__ = ['NS_PER_S', 'GOODBYE_STEP', 'END_PREFIX', 'stamp_ns', 'stamp_of', 'f64_array', 'clock_cdr', 'tick_cdr', 'parse_tick', 'parse_ack', 'as_msg', 'Output', 'time_msg', 'header', 'Agent', 'Participant', 'Runner', 'NodeSpec',
            'TopicSpec', 'participant_main', 'run_agents', 'parameters_from_dict', 'params_file_dict', 'ParticipantFailed']
 
 
@@ -74,6 +74,7 @@ def stamp_ns(buf):
 
 _TICK_LE = struct.Struct('<iIQqqQ')
 _ACK_HEAD_LE = struct.Struct('<iIQI')
+_ACK_STEP = struct.Struct('<iIQ')
 
 
 class _Tick:
@@ -196,14 +197,18 @@ class _Sub:
 
 class Output:
     """A publisher. In a composed process (single mode) the Runner wires it to the local subscribers of its
-    topic: publish() then queues the message object for the decoding ones and the CDR bytes (serialized once)
-    for the raw ones (the recorder, which canonicalizes the padding: ``iac_sim.cdr``), and uses DDS only when
-    a subscriber outside the process is matched. Do not mutate a message after publishing it, and treat
-    received messages as read-only (local consumers share one object).
+    topic: publish() then queues the message object for the decoding ones and the canonical CDR bytes (encoded
+    once, ``iac_sim.cdr.encoder``) for the raw ones (the recorder), and uses DDS only when a subscriber outside
+    the process is matched. Do not mutate a message after publishing it, and treat received messages as
+    read-only (local consumers share one object).
+
+    ``publish_fields(fields)`` publishes a message given as a field dict without building the rosidl message
+    (the node packages' per-step outputs): encoded once to canonical CDR, sent over DDS as these bytes.
 
     Whether a subscriber outside the process is matched (``remote``) is cached: the Runner refreshes it every
     housekeeping period (50 ms) and when a participant starts, instead of asking rcl on every publish."""
-    __slots__ = ('pub', 'topic', 'msg_type', 'local', 'queue', 'remote', 'decoded_only', 'raw_only')
+    __slots__ = ('pub', 'topic', 'msg_type', 'local', 'queue', 'remote', 'decoded_only', 'raw_only', '_fenc',
+                 '_enc', '_dec')
 
     def __init__(self, pub, topic, msg_type):
         self.pub, self.topic, self.msg_type = pub, topic, msg_type
@@ -211,6 +216,7 @@ class Output:
         self.queue = None
         self.remote = True
         self.decoded_only = self.raw_only = False
+        self._fenc = self._enc = self._dec = None     # codecs of msg_type (iac_sim.cdr), made on first use
 
     def wired(self):
         """The Runner added local sinks: classify them and look for outside subscribers."""
@@ -223,7 +229,11 @@ class Output:
             self.remote = self.pub.get_subscription_count() > 0
 
     def publish(self, msg, data=None):
-        """Publish msg; ``data`` (optional) is its canonical CDR serialization, used for local raw sinks."""
+        """Publish msg; ``data`` (optional) is its canonical CDR serialization, used for local raw sinks.
+
+        Over DDS the object goes through rclpy (its C conversion; measured here: cheaper than this module's encoder
+        for sequence-heavy messages such as a 24-point EnvSample, ~19 vs ~32 us; for field dicts use
+        publish_fields)."""
         local = self.local
         if not local:
             self.pub.publish(msg)
@@ -232,31 +242,64 @@ class Output:
         for sink in local:
             if sink.raw:
                 if data is None:
-                    data = serialize_message(msg)
+                    enc = self._enc or self._codec('_enc', encoder)
+                    data = enc(msg)
                 q.append((sink, data))
             else:
                 q.append((sink, msg))
         if self.remote:
             self.pub.publish(msg)
 
-    def publish_light(self, light, make_msg):
+    def _codec(self, slot, make):
+        c = make(self.msg_type)
+        setattr(self, slot, c)
+        return c
+
+    def publish_fields(self, fields):
+        """Publish the message given as a field dict (``iac_sim.conversions``' ``*_fields``: nested dicts, numbers,
+        strings, numpy arrays; missing fields keep their default) without building a rosidl message: it is
+        encoded once to canonical CDR (``iac_sim.cdr.fields_encoder``: the bytes of ``conversions.fill(
+        msg_type(), fields)``) and published as these bytes (:meth:`publish_bytes`). Returns the bytes."""
+        enc = self._fenc or self._codec('_fenc', fields_encoder)
+        data = enc(fields)
+        self.publish_bytes(data)
+        return data
+
+    def publish_bytes(self, data):
+        """Publish a message given as its canonical CDR bytes: over DDS as they are (no rclpy conversion); local
+        raw sinks get the bytes, local decoding sinks one message object decoded from them
+        (``iac_sim.cdr.decoder``: the object a subscriber in another process decodes)."""
+        local = self.local
+        if not local:
+            self.pub.publish(data)
+            return
+        q = self.queue
+        obj = None
+        for sink in local:
+            if sink.raw:
+                q.append((sink, data))
+            else:
+                if obj is None:
+                    dec = self._dec or self._codec('_dec', decoder)
+                    obj = dec(data)
+                q.append((sink, obj))
+        if self.remote:
+            self.pub.publish(data)
+
+    def publish_light(self, light, make):
         """Control messages in a composed process: when every subscriber is a local decoding one, hand them
-        ``light`` (an object with the fields they read, no rosidl message built); else publish make_msg()."""
+        ``light`` (an object with the fields they read, no rosidl message built); else publish make(): the
+        message's canonical CDR bytes (:meth:`publish_bytes`) or a message object."""
         if self.decoded_only and not self.remote:
             q = self.queue
             for sink in self.local:
                 q.append((sink, light))
         else:
-            self.publish(make_msg())
-
-    def publish_data(self, data, make_msg):
-        """Like publish(make_msg(), data), without building the message when only local raw sinks listen."""
-        if self.raw_only and not self.remote:
-            q = self.queue
-            for sink in self.local:
-                q.append((sink, data))
-        else:
-            self.publish(make_msg(), data if self.local else None)
+            m = make()
+            if isinstance(m, bytes):
+                self.publish_bytes(m)
+            else:
+                self.publish(m)
 
     def get_subscription_count(self):
         return self.pub.get_subscription_count()
@@ -287,7 +330,26 @@ _CDR_LE_HEAD = b'\x00\x01\x00\x00'
 
 def clock_cdr(t_ns):
     """Canonical CDR bytes of rosgraph_msgs/Clock(t_ns) (what a DDS reader in another process receives)."""
-    return _CDR_LE_HEAD + _STAMP_LE.pack(t_ns // NS_PER_S, t_ns % NS_PER_S)
+    return CanonicalBytes(_CDR_LE_HEAD + _STAMP_LE.pack(t_ns // NS_PER_S, t_ns % NS_PER_S))
+
+
+def tick_cdr(step, t_ns, dt_ns, last_step):
+    """Canonical CDR bytes of StepTick(stamp = t_ns, step, t_ns, dt_ns, last_step) (the layout parse_tick reads)."""
+    return CanonicalBytes(_CDR_LE_HEAD + _TICK_LE.pack(t_ns // NS_PER_S, t_ns % NS_PER_S, step, t_ns, dt_ns,
+                                                       last_step))
+
+
+class _AckEncoder:
+    """Canonical CDR bytes of a participant's StepAck(stamp, step, participant, error=''): the stamp and step
+    are at fixed offsets (4..20), the rest is the same every step (encoded once by ``iac_sim.cdr``)."""
+    __slots__ = ('tail',)
+
+    def __init__(self, participant):
+        self.tail = fields_encoder(StepAck)({'participant': participant})[4 + _ACK_STEP.size:]
+
+    def __call__(self, step, t_ns):
+        return CanonicalBytes(b''.join((_CDR_LE_HEAD, _ACK_STEP.pack(t_ns // NS_PER_S, t_ns % NS_PER_S, step),
+                                        self.tail)))
 
 
 def as_msg(item, msg_type):
@@ -440,6 +502,8 @@ class Participant(Agent):
         self._failed = False     # a hook raised: ignore further ticks/inputs, wait for the final status
         self._ready = False
         self._inputs = []
+        self._n_gated = 0        # number of gated inputs
+        self._arrived = {}       # stamp -> number of gated inputs buffered for it (each at most once)
         self._outputs = {}       # topic -> publisher
         self._current = None     # (k, t_ns) of the pending step
         self._last_done = -1
@@ -452,6 +516,7 @@ class Participant(Agent):
         self._raw_subscription(T.REGISTER_ACK, RegisterAck, self._on_register_ack_bytes, T.QOS_CONTROL, raw=False)
         self._raw_subscription(T.STATUS, RunStatus, self._on_status_bytes, T.QOS_LATCHED, raw=False)
         self._ack_pub = self._publisher(StepAck, T.ACK, T.QOS_CONTROL)
+        self._ack_cdr = _AckEncoder(self.name)
         self._register_pub = self._publisher(Register, T.REGISTER, T.QOS_CONTROL)
         self._control_outputs = {T.ACK: self._ack_pub, T.REGISTER: self._register_pub}
 
@@ -483,6 +548,7 @@ class Participant(Agent):
         inp.sub = self._raw_subscription(topic, msg_type, lambda b, i=inp: self._on_input_bytes(i, b),
                                          qos or T.QOS_STEP, raw=raw)
         self._inputs.append(inp)
+        self._n_gated += bool(gated)
         return inp.key
 
     def add_output(self, topic, msg_type, qos=None):
@@ -639,6 +705,8 @@ class Participant(Agent):
         if self._current is None and self.dt_ns and t <= self._last_done * self.dt_ns:
             raise ParticipantFailed(f'{self.name}: message on {inp.topic} for the finished step at {t} ns')
         inp.buffer[t] = buf
+        arrived = self._arrived
+        arrived[t] = arrived.get(t, 0) + 1
         cur = self._current
         if cur is not None:
             if cur[1] == t:
@@ -648,9 +716,9 @@ class Participant(Agent):
 
     def _try_step(self):
         k, t = self._current
-        for inp in self._inputs:
-            if inp.gated and t not in inp.buffer:
-                return
+        if self._n_gated and self._arrived.get(t, 0) < self._n_gated:
+            return                       # not every gated input stamped t is here yet
+        self._arrived.pop(t, None)
         inputs = {}
         for inp in self._inputs:
             if inp.gated:
@@ -669,8 +737,7 @@ class Participant(Agent):
                 self._ack_pub.publish(StepAck(stamp=time_msg(t), step=k, participant=self.name,
                                               error=END_PREFIX + er[0]))
             else:
-                self._ack_pub.publish_light(LightAck(k, self.name),
-                                            lambda: StepAck(stamp=time_msg(t), step=k, participant=self.name))
+                self._ack_pub.publish_light(LightAck(k, self.name), lambda: self._ack_cdr(k, t))
         if self.is_last_step(k):
             self._record_stats()
         elif self.tickless:

@@ -20,6 +20,7 @@ Use
     specs = build_markers(ltp, vehicles, cable_points_ecef_m)  # each (n-th) step; ROS-free
     msg = to_marker_array(specs, stamp_ns)                     # rclpy visualization_msgs/MarkerArray
     msg = to_marker_array_rosbags(specs, stamp_ns, typestore)  # the same as a rosbags message (offline bags)
+    data = marker_array_cdr(specs, stamp_ns)                   # its canonical CDR bytes (the recorder)
 
 or directly from state messages (rclpy or rosbags objects with iac_interfaces' VehicleState / CableState
 fields): ``markers_from_messages(ltp, [lv_state, ac_state, cd_state], cable_state)``.
@@ -34,7 +35,8 @@ from iac_core.errors import StateError
 from .analysis.bagio import default_message
 
 __all__ = ['FRAME_ID', 'MARKER_TOPIC', 'LocalTangentPlane', 'MarkerSpec', 'VehicleMarkerInput', 'build_markers',
-           'markers_from_messages', 'to_marker_array', 'to_marker_array_rosbags', 'SPHERE', 'ARROW',
+           'markers_from_messages', 'to_marker_array', 'to_marker_array_rosbags', 'marker_array_fields',
+           'marker_array_cdr', 'SPHERE', 'ARROW',
            'LINE_STRIP', 'TEXT_VIEW_FACING', 'VEHICLE_STYLE']
 
 FRAME_ID = 'iac_ltp_enu'
@@ -171,6 +173,39 @@ def _fill_markers(specs, stamp_ns, frame_id, new_marker, point_cls):
         m.text = s.text
         markers.append(m)
     return markers
+
+
+def _xyz_fields(p):
+    return {'x': float(p[0]), 'y': float(p[1]), 'z': float(p[2])}
+
+
+def marker_array_fields(specs, stamp_ns, frame_id=FRAME_ID):
+    """The MarkerArray of the specs as a field dict (``iac_sim.conversions`` style: nested dicts, unset fields keep
+    their default): the same message as :func:`to_marker_array`."""
+    sec, nsec = _stamp(stamp_ns)
+    markers = []
+    for s in specs:
+        o = [float(c) for c in s.orientation_xyzw]
+        sc = [float(c) for c in s.scale]
+        c = [float(v) for v in s.color_rgba]
+        m = {'header': {'stamp': {'sec': sec, 'nanosec': nsec}, 'frame_id': frame_id},
+             'ns': s.ns, 'id': int(s.id), 'type': int(s.type), 'action': ADD,
+             'pose': {'position': _xyz_fields(s.position), 'orientation': {'x': o[0], 'y': o[1], 'z': o[2], 'w': o[3]}},
+             'scale': {'x': sc[0], 'y': sc[1], 'z': sc[2]}, 'color': {'r': c[0], 'g': c[1], 'b': c[2], 'a': c[3]},
+             'text': s.text}
+        if s.points is not None:
+            m['points'] = [_xyz_fields(p) for p in np.asarray(s.points, dtype=float).tolist()]
+        markers.append(m)
+    return {'markers': markers}
+
+
+def marker_array_cdr(specs, stamp_ns, frame_id=FRAME_ID):
+    """Canonical CDR bytes of :func:`to_marker_array`'s message (``iac_sim.cdr.fields_encoder``: no rclpy message
+    built; what the recorder writes on ``/viz/markers``)."""
+    from visualization_msgs.msg import MarkerArray
+
+    from .cdr import fields_encoder
+    return fields_encoder(MarkerArray)(marker_array_fields(specs, stamp_ns, frame_id))
 
 
 def to_marker_array(specs, stamp_ns, frame_id=FRAME_ID):

@@ -24,19 +24,17 @@ import os
 from pathlib import Path
 
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosgraph_msgs.msg import Clock
-from visualization_msgs.msg import MarkerArray
 
 from iac_core.errors import ConfigError
 from iac_interfaces.msg import RunStatus
 
 from . import topics as T
-from .cdr import canonical
+from .cdr import canonical, decoder, encoder
 from .interfaces import interface_msg_dir, make_typestore  # noqa: F401  (re-exported)
-from .markers import MARKER_TOPIC, LocalTangentPlane, markers_from_messages, to_marker_array
+from .markers import MARKER_TOPIC, LocalTangentPlane, marker_array_cdr, markers_from_messages
 from .lockstep import Participant, participant_main, stamp_of
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -149,8 +147,9 @@ class Recorder(Participant):
 
     def _write_now(self, conn, item):
         if self._open:
-            data = item if isinstance(item, (bytes, bytearray, memoryview)) else serialize_message(item)
-            self.writer.write(conn, stamp_of(item), canonical(data, self._classes[conn.topic]))
+            cls = self._classes[conn.topic]
+            data = item if isinstance(item, (bytes, bytearray, memoryview)) else encoder(cls)(item)
+            self.writer.write(conn, stamp_of(item), canonical(data, cls))
             self.n_written += 1
 
     def on_step(self, k, t_ns, inputs):
@@ -165,14 +164,14 @@ class Recorder(Participant):
     def _write_markers(self, t_ns, inputs):
         """/viz/markers of step k from the step's states (a deterministic function of the recorded bytes); the
         local ENU frame (``iac_sim.markers.FRAME_ID``) is fixed at the first vehicle's position of step 0."""
-        states = [deserialize_message(bytes(inputs[t]), self._classes[t]) for t in self._state_topics]
-        cable = (deserialize_message(bytes(inputs[self._cable_topics[0]]), self._classes[self._cable_topics[0]])
+        states = [decoder(self._classes[t])(inputs[t]) for t in self._state_topics]
+        cable = (decoder(self._classes[self._cable_topics[0]])(inputs[self._cable_topics[0]])
                  if self._cable_topics else None)
         if self._ltp is None:
             p = states[0].position_ecef
             self._ltp = LocalTangentPlane.at((p.x, p.y, p.z))
-        msg = to_marker_array(markers_from_messages(self._ltp, states, cable), t_ns)
-        self.writer.write(self._marker_conn, t_ns, canonical(serialize_message(msg), MarkerArray))
+        self.writer.write(self._marker_conn, t_ns, marker_array_cdr(markers_from_messages(self._ltp, states, cable),
+                                                                    t_ns))
         self.n_written += 1
 
     def _on_status_bytes(self, buf):

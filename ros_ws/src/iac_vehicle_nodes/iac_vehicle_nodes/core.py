@@ -21,6 +21,7 @@ import numpy as np
 
 from iac_core.dynamics import step as dyn_step
 from iac_core.dynamics import vehicle_outputs
+from iac_core.earth import geodetic_from_ecef
 from iac_core.errors import IacError, StateError
 from iac_sim import conversions as C
 
@@ -143,8 +144,16 @@ class VehicleCore:
         self.x = x_new
         self._check_ground(k, t_ns, x_new)
 
+    def _altitude(self, r):
+        """Height above the ellipsoid (flat Earth: above the origin's plane) of a position: geometry only. Round
+        Earth: ``geodetic_from_ecef`` on one point (its float path: the numbers of ``Environment.local_frame``
+        without the NED matrix it also builds)."""
+        if self.env_full.flat_earth_origin is None:
+            return float(geodetic_from_ecef(r)[2])
+        return float(self.env_full.local_frame(r)[2][0])
+
     def _check_ground(self, k, t_ns, x_next):
-        alt = float(self.env_full.local_frame(x_next[:3])[2][0])   # geometry only (WGS84 or flat Earth)
+        alt = self._altitude(x_next[:3])
         if alt < self.ground_alt_m and self.ground_impact is None:
             self.ground_impact = (k + 1, (t_ns + self.dt_ns) / C.NS_PER_S)
 

@@ -10,7 +10,6 @@ from rcl_interfaces.msg import SetParametersResult
 
 from iac_core.errors import ConfigError
 from iac_interfaces.msg import RelativeDistance, VehicleState
-from iac_sim import conversions as C
 from iac_sim import topics as T
 from iac_sim.lockstep import Participant, participant_main
 from iac_sim.scenario import load_scenario
@@ -51,7 +50,7 @@ class DistanceSensorNode(Participant):
         self.add_input(T.state_topic(reference), VehicleState, 'reference')
 
     def on_step(self, k, t_ns, inputs):
-        self.pub.publish(C.fill(RelativeDistance(), self.core.measure(k, t_ns, inputs['target'], inputs['reference'])))
+        self.pub.publish_fields(self.core.measure(k, t_ns, inputs['target'], inputs['reference']))
 
 
 def make_participant(name=None, parameter_overrides=None, context=None, use_global_arguments=True):

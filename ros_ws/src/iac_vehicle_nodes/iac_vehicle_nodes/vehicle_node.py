@@ -92,7 +92,7 @@ class VehicleNode(Participant):
         self._impact_reported = False
 
     def on_tick(self, k, t_ns):
-        self.state_pub.publish(C.fill(VehicleState(), self.core.tick(k, t_ns)))
+        self.state_pub.publish_fields(self.core.tick(k, t_ns))
         self._publish_events(t_ns)
 
     def on_step(self, k, t_ns, inputs):
