@@ -11,14 +11,14 @@ import os
 import sys
 
 import numpy as np
-from geometry_msgs.msg import Point, Vector3
 from rclpy.parameter import Parameter
 
 from iac_core.errors import StateError
 from iac_interfaces.msg import CableState, EnvRequest, EnvSample, InterfaceForce, VehicleState
 
 from . import topics as T
-from .lockstep import NodeSpec, Participant, TopicSpec, f64_array as F, header, participant_main
+from .conversions import header as header_fields, vec3
+from .lockstep import NodeSpec, Participant, TopicSpec, participant_main
 
 VEHICLE_TYPES = ('lv', 'ac', 'cd')
 
@@ -49,14 +49,11 @@ class SkeletonVehicle(Participant):
             raise StateError(f'{self.name}: injected failure at step {k}')
         if k == self.mute_at_step:
             self.ack_enabled = False
-        m = VehicleState(name=self.name, vehicle_type=self.vehicle_type, mass=1000.0 * (self.index + 1))
-        m.header = header(t_ns)
-        m.step = k
-        m.position_ecef = Point(x=float(self.x[0]), y=float(self.x[1]), z=float(self.x[2]))
-        m.velocity_ecef = Vector3(x=float(self.x[3]), y=float(self.x[4]), z=float(self.x[5]))
-        m.alt = float(self.x[2] - 4.49e6)
-        m.airspeed = float(np.linalg.norm(self.x[3:]))
-        self.pub.publish(m)
+        # field dicts encoded straight to CDR, as the real nodes publish (Output.publish_fields)
+        self.pub.publish_fields({
+            'header': header_fields(t_ns), 'step': k, 'name': self.name, 'vehicle_type': self.vehicle_type,
+            'mass': 1000.0 * (self.index + 1), 'position_ecef': vec3(self.x[:3]), 'velocity_ecef': vec3(self.x[3:]),
+            'alt': float(self.x[2] - 4.49e6), 'airspeed': float(np.linalg.norm(self.x[3:]))})
 
     def on_step(self, k, t_ns, inputs):
         if self.is_last_step(k):
@@ -99,16 +96,17 @@ class SkeletonEnv(Participant):
         rho = 1.225 * np.exp(-alt / 8500.0)
         one = np.ones(n)
         eye = np.tile(np.eye(3).reshape(-1), n)
-        self.pub.publish(EnvSample(
-            header=header(t_ns), step=k, requesters=self.vehicles + self.requesters,
-            first_point=[int(c) for c in np.concatenate(([0], np.cumsum(counts)[:-1]))],
-            point_count=counts, points_ecef=F(r), lat=F(0.7 * one), lon=F(0.17 * one), alt=F(alt),
-            dcm_ned_from_ecef=F(eye), gravitation_ecef=F(g), gravity_ecef=F(g),
-            temperature=F(288.15 - 0.0065 * alt), pressure=F(101325.0 * rho / 1.225), density=F(rho),
-            speed_of_sound=F(340.0 * one), dynamic_viscosity=F(1.8e-5 * one), wind_ecef=F(np.zeros(3 * n)),
-            gravity_gradient_ecef=F(1e-6 * eye), d_temperature_dalt=F(-0.0065 * one),
-            d_pressure_dalt=F(-12.0 * one), d_density_dalt=F(-rho / 8500.0), d_speed_of_sound_dalt=F(-0.004 * one),
-            d_dynamic_viscosity_dalt=F(-1e-10 * one)))
+        nv = len(self.vehicles)          # gradients at the vehicles' points only, as the real env node sends
+        self.pub.publish_fields({
+            'header': header_fields(t_ns), 'step': k, 'requesters': self.vehicles + self.requesters,
+            'first_point': [int(c) for c in np.concatenate(([0], np.cumsum(counts)[:-1]))],
+            'point_count': counts, 'points_ecef': r.reshape(-1), 'lat': 0.7 * one, 'lon': 0.17 * one, 'alt': alt,
+            'dcm_ned_from_ecef': eye, 'gravitation_ecef': g.reshape(-1), 'gravity_ecef': g.reshape(-1),
+            'temperature': 288.15 - 0.0065 * alt, 'pressure': 101325.0 * rho / 1.225, 'density': rho,
+            'speed_of_sound': 340.0 * one, 'dynamic_viscosity': 1.8e-5 * one, 'wind_ecef': np.zeros(3 * n),
+            'gravity_gradient_ecef': 1e-6 * eye[:9 * nv], 'd_temperature_dalt': -0.0065 * one[:nv],
+            'd_pressure_dalt': -12.0 * one[:nv], 'd_density_dalt': -rho[:nv] / 8500.0,
+            'd_speed_of_sound_dalt': -0.004 * one[:nv], 'd_dynamic_viscosity_dalt': -1e-10 * one[:nv]})
 
 
 class SkeletonCable(Participant):
@@ -130,8 +128,8 @@ class SkeletonCable(Participant):
         self.points = np.linspace([4.4e6, 7.0e5, 4.6e6], [4.4e6 - 300.0, 7.0e5, 4.6e6 - 50.0], self.n_points)
 
     def on_tick(self, k, t_ns):
-        self.req_pub.publish(EnvRequest(header=header(t_ns), step=k, requester=self.name,
-                                        points_ecef=F(self.points)))
+        self.req_pub.publish_fields({'header': header_fields(t_ns), 'step': k, 'requester': self.name,
+                                     'points_ecef': self.points.reshape(-1)})
 
     def on_step(self, k, t_ns, inputs):
         ac, cd = inputs['ac'], inputs['cd']
@@ -140,17 +138,17 @@ class SkeletonCable(Participant):
         rho = np.asarray(inputs['env'].density)[-self.n_points:]
         f = 1e3 * d / max(np.linalg.norm(d), 1.0) * (1.0 + float(rho.mean()))
         self.q = 0.99 * self.q + 1e-3 * np.sin(k * 0.01 + np.arange(12))
-        h = header(t_ns)
-        self.force_pub.publish(InterfaceForce(
-            header=h, step=k, name=self.name, aircraft=self.aircraft, device=self.device,
-            force_on_aircraft=Vector3(x=f[0], y=f[1], z=f[2]), force_on_device=Vector3(x=-f[0], y=-f[1], z=-f[2]),
-            stiffness_device=-1e4 * np.eye(3).reshape(-1), damping_device=-1e2 * np.eye(3).reshape(-1),
-            reference_position=Point(x=cd.position_ecef.x, y=cd.position_ecef.y, z=cd.position_ecef.z),
-            reference_velocity=cd.velocity_ecef))
-        self.state_pub.publish(CableState(
-            header=h, step=k, name=self.name, model='skeleton', elastic_coordinates=F(self.q),
-            tension_aircraft=float(np.linalg.norm(f)), tension_device=float(np.linalg.norm(f)),
-            substeps=1, points_ecef=F(self.points)))
+        h = header_fields(t_ns)
+        self.force_pub.publish_fields({
+            'header': h, 'step': k, 'name': self.name, 'aircraft': self.aircraft, 'device': self.device,
+            'force_on_aircraft': vec3(f), 'force_on_device': vec3(-f),
+            'stiffness_device': -1e4 * np.eye(3).reshape(-1), 'damping_device': -1e2 * np.eye(3).reshape(-1),
+            'reference_position': {'x': cd.position_ecef.x, 'y': cd.position_ecef.y, 'z': cd.position_ecef.z},
+            'reference_velocity': {'x': cd.velocity_ecef.x, 'y': cd.velocity_ecef.y, 'z': cd.velocity_ecef.z}})
+        self.state_pub.publish_fields({
+            'header': h, 'step': k, 'name': self.name, 'model': 'skeleton', 'elastic_coordinates': self.q,
+            'tension_aircraft': float(np.linalg.norm(f)), 'tension_device': float(np.linalg.norm(f)),
+            'substeps': 1, 'points_ecef': self.points.reshape(-1)})
 
 
 ROLES = {'vehicle': SkeletonVehicle, 'env': SkeletonEnv, 'cable': SkeletonCable}
