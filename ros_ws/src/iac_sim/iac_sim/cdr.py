@@ -619,37 +619,41 @@ def _build_encoder(msg_type, from_fields):
 _CDR_LE_HEAD = b'\x00\x01\x00\x00'
 
 
+def _cached_encoder(cache, msg_type, from_fields, fallback):
+    """The generated encoder of msg_type from ``cache``, built on first use; ``fallback()`` makes the slower
+    rclpy-based one where the generator does not apply (recorded in ``_FALLBACK``)."""
+    enc = cache.get(msg_type)
+    if enc is None:
+        try:
+            enc = _build_encoder(msg_type, from_fields)
+        except _Unsupported:
+            _FALLBACK.add(msg_type)
+            enc = fallback()
+        cache[msg_type] = enc
+    return enc
+
+
 def encoder(msg_type):
     """A function msg_type instance -> its canonical CDR bytes (``CanonicalBytes``, equal to
     ``canonical(serialize_message(msg), msg_type)``; cached per type)."""
-    enc = _ENCODERS.get(msg_type)
-    if enc is None:
-        try:
-            enc = _build_encoder(msg_type, False)
-        except _Unsupported:
-            from rclpy.serialization import serialize_message
-            _FALLBACK.add(msg_type)
+    def fallback():
+        from rclpy.serialization import serialize_message
 
-            def enc(msg, _t=msg_type, _ser=serialize_message):
-                return CanonicalBytes(canonical(_ser(msg), _t))
-        _ENCODERS[msg_type] = enc
-    return enc
+        def enc(msg, _t=msg_type, _ser=serialize_message):
+            return CanonicalBytes(canonical(_ser(msg), _t))
+        return enc
+    return _cached_encoder(_ENCODERS, msg_type, False, fallback)
 
 
 def fields_encoder(msg_type):
     """A function field dict -> the canonical CDR bytes (``CanonicalBytes``) of the msg_type message that
     ``iac_sim.conversions.fill(msg_type(), fields)`` builds (cached per type). Nested messages are dicts, missing
     fields keep their default; an unknown field name raises KeyError, an array of the wrong size ValueError."""
-    enc = _FIELDS_ENCODERS.get(msg_type)
-    if enc is None:
-        try:
-            enc = _build_encoder(msg_type, True)
-        except _Unsupported:
-            from .conversions import fill
-            _FALLBACK.add(msg_type)
-            obj_enc = encoder(msg_type)
+    def fallback():
+        from .conversions import fill
+        obj_enc = encoder(msg_type)
 
-            def enc(fields, _t=msg_type, _e=obj_enc):
-                return _e(fill(_t(), fields))
-        _FIELDS_ENCODERS[msg_type] = enc
-    return enc
+        def enc(fields, _t=msg_type, _e=obj_enc):
+            return _e(fill(_t(), fields))
+        return enc
+    return _cached_encoder(_FIELDS_ENCODERS, msg_type, True, fallback)
