@@ -24,7 +24,6 @@ import os
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # house rule: DDS discovery stays on loopback
 
 import argparse  # noqa: E402
-import importlib  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -47,10 +46,11 @@ def _fail(msg):
 
 def message_class(msgtype):
     """rclpy message class of 'pkg/msg/Name' (None if the package is not importable)."""
+    from iac_core.errors import ConfigError
+    from iac_sim.recorder import msg_class
     try:
-        pkg, kind, name = msgtype.split('/')
-        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
-    except (ValueError, ImportError, AttributeError):
+        return msg_class(msgtype)
+    except ConfigError:
         return None
 
 

@@ -410,14 +410,19 @@ def _rk4(t, dt, x, vehicle, cmd, env, f_ext):
                      zip(x0, k1r + list(k1v), k2r + list(k2v), k3r + list(k3v), k4r + list(k4v))])
 
 
-def rk4_step(t, dt, x, vehicle, command, env, f_ext=None):
-    """One classical RK4 step of length dt from (t, x); f_ext(tau, x) sees tau = 0, dt/2, dt."""
+def _checked_step(stepper, t, dt, x, vehicle, command, env, f_ext):
+    """stepper(t, dt, x, vehicle, saturated command, env, f_ext) with the state checked before and after."""
     cmd, _ = vehicle.saturate_command(command)
     x = np.asarray(x, dtype=float)
     _check_state(x, vehicle, t)
-    x_new = _rk4(t, dt, x, vehicle, cmd, env, f_ext)
+    x_new = stepper(t, dt, x, vehicle, cmd, env, f_ext)
     _check_state(x_new, vehicle, t + dt)
     return x_new
+
+
+def rk4_step(t, dt, x, vehicle, command, env, f_ext=None):
+    """One classical RK4 step of length dt from (t, x); f_ext(tau, x) sees tau = 0, dt/2, dt."""
+    return _checked_step(_rk4, t, dt, x, vehicle, command, env, f_ext)
 
 
 def is_stiff(f_ext, mass_kg, dt):
@@ -483,25 +488,13 @@ def impedance_splitting_step(t, dt, x, vehicle, command, env, impedance):
     """One step with the ImpedanceForce's linear part integrated implicitly (whatever its stiffness)."""
     if not isinstance(impedance, ImpedanceForce):
         raise StateError(f'vehicle {vehicle.name}: impedance_splitting_step needs an ImpedanceForce, got {type(impedance).__name__}')
-    cmd, _ = vehicle.saturate_command(command)
-    x = np.asarray(x, dtype=float)
-    _check_state(x, vehicle, t)
-    x_new = _splitting_step(t, dt, x, vehicle, cmd, env, impedance)
-    _check_state(x_new, vehicle, t + dt)
-    return x_new
+    return _checked_step(_splitting_step, t, dt, x, vehicle, command, env, impedance)
 
 
 def step(t, dt, x, vehicle, command, env, f_ext=None):
     """Advance one vehicle by dt: RK4, or the implicit-impedance splitting for a stiff ImpedanceForce."""
-    cmd, _ = vehicle.saturate_command(command)
-    x = np.asarray(x, dtype=float)
-    _check_state(x, vehicle, t)
-    if is_stiff(f_ext, vehicle.mass_kg, dt):
-        x_new = _splitting_step(t, dt, x, vehicle, cmd, env, f_ext)
-    else:
-        x_new = _rk4(t, dt, x, vehicle, cmd, env, f_ext)
-    _check_state(x_new, vehicle, t + dt)
-    return x_new
+    stepper = _splitting_step if is_stiff(f_ext, vehicle.mass_kg, dt) else _rk4
+    return _checked_step(stepper, t, dt, x, vehicle, command, env, f_ext)
 
 
 @dataclass
