@@ -5,6 +5,7 @@
                   study 2's topics and message sizes, no physics (scripts/run_sim.py --scenario skeleton)
   processes   (b) study 2 in processes mode with recording
   single      (c) study 2 in single mode (all nodes in one process)
+  batch       (e) study 2 in batch mode (single mode without DDS or an rclpy context)
   monolithic  (d) study 2 with the monolithic iac_core reference runner (no ROS)
   skeleton_single  (extra) the skeleton in single mode
   wait_strategies  (extra) round trip between two processes: raw wait set / EventsExecutor / spin_once
@@ -89,7 +90,7 @@ def main(argv=None):
     ap.add_argument('--duration', type=float, default=5.0, help='sim time of the study-2 runs [s]')
     ap.add_argument('--skeleton-duration', type=float, default=10.0, help='sim time of the skeleton runs [s]')
     ap.add_argument('--round-trips', type=int, default=3000, help='round trips per wait-strategy measurement')
-    ap.add_argument('--only', default='skeleton,processes,single,monolithic,skeleton_single,wait_strategies',
+    ap.add_argument('--only', default='skeleton,processes,single,batch,monolithic,skeleton_single,wait_strategies',
                     help='comma-separated subset of the cases')
     ap.add_argument('--domain-id', type=int,
                     help='ROS_DOMAIN_ID for the runs (default: $ROS_DOMAIN_ID or 1 + pid %% 100)')
@@ -101,6 +102,7 @@ def main(argv=None):
         'skeleton': ['--scenario', 'skeleton', '--mode', 'processes', '--duration', str(args.skeleton_duration)],
         'processes': ['--scenario', STUDY2, '--mode', 'processes', '--duration', str(args.duration)],
         'single': ['--scenario', STUDY2, '--mode', 'single', '--duration', str(args.duration)],
+        'batch': ['--scenario', STUDY2, '--mode', 'batch', '--duration', str(args.duration)],
         'monolithic': ['--scenario', STUDY2, '--mode', 'monolithic', '--duration', str(args.duration)],
         'skeleton_single': ['--scenario', 'skeleton', '--mode', 'single', '--duration', str(args.skeleton_duration)],
     }
@@ -121,7 +123,7 @@ def main(argv=None):
                 for k, v in result[name].items():
                     print(f'bench: wait strategy {k}: {v}', file=sys.stderr)
                 continue
-            result[name] = run_case(name, cases[name] + (dom if name != 'monolithic' else []), tmp)
+            result[name] = run_case(name, cases[name] + (dom if name not in ('monolithic', 'batch') else []), tmp)
             r = result[name]
             if r['available']:
                 print(f'bench: {name}: {r["steps_per_s"] or 0:.0f} steps/s, real-time factor '

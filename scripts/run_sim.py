@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
 """Run a scenario of the in-air-capturing simulation and record it.
 
-    run_sim.py --scenario <name|path> --out <dir> [--mode processes|single|monolithic] [--duration S]
+    run_sim.py --scenario <name|path> --out <dir> [--mode processes|single|batch|monolithic] [--duration S]
                [--macro-step S] [--set key=value ...] [--domain-id N] [--storage mcap|sqlite3]
                [--step-timeout S] [--startup-timeout S] [--stop-grace S]   (docs/reliability.md)
 
 processes (default): every node its own OS process, lock-stepped by the clock master over ROS 2 (loopback only).
-single: the same node classes in one process (one wait set). monolithic: the iac_core reference runner without
-ROS, writing the same topics into a bag. ``--scenario skeleton`` runs the physics-free lock-step skeleton (same
-topology and message sizes as study 2; the benchmark baseline).
+single: the same node classes in one process (one wait set). batch: the same node classes in one process,
+without DDS or an rclpy context (no ROS domain used; the records bit-identical to the other modes').
+monolithic: the iac_core reference runner without ROS, writing the same topics into a bag. ``--scenario skeleton``
+runs the physics-free lock-step skeleton (same topology and message sizes as study 2; the benchmark baseline).
 
 The scenario is validated once and its models assembled once (the cable equilibrium included); every participant
 gets its resolved configuration as <out>/config/<name>.json (one parameter, config_file) and re-reads nothing.
@@ -33,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if os.environ.get('IAC_MULTI_HOST') != '1':
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 SKELETON = 'skeleton'
-MODES = ('processes', 'single', 'monolithic')
+MODES = ('processes', 'single', 'batch', 'monolithic')
 
 
 class RunError(Exception):
@@ -212,7 +213,9 @@ def main(argv=None):
         from iac_core.constants import NS_PER_S
         out.mkdir(parents=True, exist_ok=True)
         domain = args.domain_id
-        if domain is None:
+        if args.mode in ('batch', 'monolithic'):
+            domain = None      # no DDS in these modes: no domain is used (summary.json: null)
+        elif domain is None:
             domain = int(os.environ['ROS_DOMAIN_ID']) if os.environ.get('ROS_DOMAIN_ID') else 1 + os.getpid() % 100
         # validate the scenario before touching anything in --out (a bad scenario starts nothing, deletes nothing)
         r = resolve(args, out)

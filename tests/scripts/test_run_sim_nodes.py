@@ -1,8 +1,9 @@
 """The scenario node graphs (env, vehicle, cable, sensor, guidance nodes) run through scripts/run_sim.py.
 
 * study 1 and study 2 run in processes mode (every node its own OS process) and their bags decode with rosbags;
-* determinism: two processes-mode runs, a single-mode run and the ROS-free emulation of the same cores
-  (tests/support/lockstep_emulation.py) give identical payloads on every per-step topic;
+* determinism: two processes-mode runs, a single-mode run, a batch-mode run (no DDS: it runs on a ROS domain id
+  DDS refuses) and the ROS-free emulation of the same cores (tests/support/lockstep_emulation.py) give identical
+  payloads on every per-step topic;
 * the distributed run matches the monolithic reference (iac_core.monolithic.MonolithicRunner) within the
   tolerances below;
 * a guidance node in the loop (iac_guidance.law.MatchDescentGuidance, lock-step) changes the outcome as expected.
@@ -45,9 +46,13 @@ PER_STEP = ('/clock', '/lv/state', '/ac/state', '/cd/state', '/env/sample', '/ca
             '/cable/state', '/sensors/lv_cd_distance')
 
 
-def run_sim(out, *args, timeout=300):
+# A ROS domain id no DDS participant can join (Fast DDS accepts 0..232): a batch run must not need one.
+NO_DDS_DOMAIN = '250'
+
+
+def run_sim(out, *args, timeout=300, env=None):
     r = subprocess.run([sys.executable, str(RUN_SIM), '--out', str(out), '--no-progress', *map(str, args)],
-                       capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
+                       capture_output=True, text=True, timeout=timeout, env=dict(os.environ, **(env or {})))
     assert r.returncode == 0, r.stderr[-2000:]
     return json.loads((Path(out) / 'summary.json').read_text())
 
@@ -82,6 +87,7 @@ def study2(tmp_path_factory):
     args = ('--scenario', 'study2_formation', '--duration', DURATION_S, '--set', RIGID)
     runs = {m: run_sim(base / m, *args, '--mode', mode) for m, mode in
             (('processes_a', 'processes'), ('processes_b', 'processes'), ('single', 'single'))}
+    runs['batch'] = run_sim(base / 'batch', *args, '--mode', 'batch', env={'ROS_DOMAIN_ID': NO_DDS_DOMAIN})
     return base, runs
 
 
@@ -122,11 +128,11 @@ def test_study2_processes_bag_decodes_with_the_distance_sensor(study2):
 
 def test_runs_are_deterministic_across_runs_modes_and_the_ros_free_cores(study2):
     base, _ = study2
-    bags = {m: read_bag(base / m / 'bag')[0] for m in ('processes_a', 'processes_b', 'single')}
+    bags = {m: read_bag(base / m / 'bag')[0] for m in ('processes_a', 'processes_b', 'single', 'batch')}
     emu = emulate('study2_formation', None, [f'duration_s={DURATION_S}', RIGID])
     for topic in PER_STEP:
         a = bags['processes_a'][topic]
-        for other in ('processes_b', 'single'):
+        for other in ('processes_b', 'single', 'batch'):
             b = bags[other][topic]
             assert [t for t, _ in a] == [t for t, _ in b], (topic, other)
             assert all(payload_equal(x, y) for (_, x), (_, y) in zip(a, b)), (topic, other)
@@ -184,6 +190,13 @@ def test_guidance_node_in_the_loop_closes_the_distance(tmp_path):
     bag = read_bag(tmp_path / 'g' / 'bag')[0]
     for topic in ('/ac/command', '/ac/state', '/sensors/lv_cd_distance'):
         assert all(payload_equal(x, y) for x, (_, y) in zip(emu[topic], bag[topic])), topic
+    # batch mode runs the guidance participant too, without DDS: every recorded topic equal to the single run's
+    run_sim(tmp_path / 'gb', '--scenario', guided, '--mode', 'batch', env={'ROS_DOMAIN_ID': NO_DDS_DOMAIN})
+    batch = read_bag(tmp_path / 'gb' / 'bag')[0]
+    assert set(batch) == set(bag)
+    for topic in set(PER_STEP) | {'/ac/command'}:
+        assert [t for t, _ in batch[topic]] == [t for t, _ in bag[topic]], topic
+        assert all(payload_equal(x, y) for (_, x), (_, y) in zip(batch[topic], bag[topic])), topic
 
 
 def test_free_running_guidance_joins_without_being_awaited(tmp_path):

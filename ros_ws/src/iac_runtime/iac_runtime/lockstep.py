@@ -44,6 +44,7 @@ from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTi
 from . import qos as Q
 from . import topics as T
 from .cdr import CanonicalBytes, decoder, encoder, fields_encoder
+from .localnode import LocalNode, is_local
 from .params import CONFIG_PARAM, flatten_params
 
 REGISTER_PERIOD_S = 0.1        # resend period of Register until the master answers ready
@@ -388,9 +389,12 @@ class Agent:
     """Something the Runner drives: an rclpy node, its raw subscriptions with byte handlers, periodic work."""
 
     def __init__(self, name, *, context=None, parameter_overrides=None, use_global_arguments=True):
-        self.node = Node(name, context=context, parameter_overrides=parameter_overrides,
-                         use_global_arguments=use_global_arguments, start_parameter_services=False,
-                         enable_rosout=False)
+        if is_local(context):      # batch mode: no DDS, no rclpy context (iac_runtime.localnode)
+            self.node = LocalNode(name, context, parameter_overrides)
+        else:
+            self.node = Node(name, context=context, parameter_overrides=parameter_overrides,
+                             use_global_arguments=use_global_arguments, start_parameter_services=False,
+                             enable_rosout=False)
         self.name = self.node.get_name()
         self.context = self.node.context
         self._subs = []            # DDS subscriptions
@@ -843,6 +847,10 @@ class Runner:
     def _build(self):
         self._subs = [s for a in self.agents for s in a._subs]
         self._srvs = [s for a in self.agents for s in a._services]
+        if is_local(self.context):
+            # batch mode: only in-process delivery; a subscription no local agent publishes never receives
+            self._subs, self._srvs, self._by_ptr, self._srv_by_ptr, self._ws = [], [], {}, {}, None
+            return
         self._by_ptr = {s.sub.handle.pointer: s for s in self._subs}
         self._srv_by_ptr = {srv.handle.pointer: (srv, h) for srv, h in self._srvs}
         self._ws = _rclpy.WaitSet(len(self._subs), 0, 0, 0, len(self._srvs), 0, self.context.handle)

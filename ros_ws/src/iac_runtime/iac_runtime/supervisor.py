@@ -240,12 +240,13 @@ class Supervisor:
         if st.exists():
             st.unlink()
         env = self.env()
-        if self.mode == 'single':
+        if self.mode in ('single', 'batch'):
             plan_path = self.out_dir / 'plan.json'
             specs = [{'name': s.name, 'module': s.module, 'params': node_params(s, self.out_dir), 'role': str(s.role)}
                      for s in self.plan]
             plan_path.write_text(json.dumps({'specs': specs}, indent=1))
-            self._spawn('container', [self.python, '-m', 'iac_runtime.container', '--plan', str(plan_path)], env)
+            argv = [self.python, '-m', 'iac_runtime.container', '--plan', str(plan_path)]
+            self._spawn('container', argv + (['--batch'] if self.mode == 'batch' else []), env)
             return
         t0 = time.monotonic()
         order = sorted((s for s in self.plan if s.name not in self.omit),
