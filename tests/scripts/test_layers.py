@@ -19,12 +19,13 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[2] / 'ros_ws' / 'src'
 PROJECT = ('iac_core', 'iac_scenario', 'iac_analysis', 'iac_runtime', 'iac_guidance', 'iac_env_node',
-           'iac_vehicle_nodes', 'iac_cable_node', 'iac_interfaces')
+           'iac_vehicle_nodes', 'iac_cable_node', 'iac_interfaces', 'iac_campaign')
 # the project packages each package may import (besides itself); the direction of docs/architecture.md
 ALLOWED = {
     'iac_core': set(),
     'iac_scenario': {'iac_core'},
     'iac_analysis': {'iac_core'},
+    'iac_campaign': {'iac_core', 'iac_scenario', 'iac_analysis'},
     'iac_runtime': {'iac_core', 'iac_scenario', 'iac_analysis', 'iac_interfaces'},
     'iac_guidance': {'iac_core', 'iac_runtime', 'iac_interfaces'},
     'iac_env_node': {'iac_core', 'iac_runtime', 'iac_interfaces'},
@@ -36,12 +37,13 @@ THIRD_PARTY = {
     'iac_core': {'numpy', 'scipy', 'yaml'},
     'iac_scenario': {'yaml'},
     'iac_analysis': {'numpy', 'scipy', 'yaml', 'matplotlib', 'rosbags', 'ament_index_python'},
+    'iac_campaign': {'numpy', 'scipy', 'yaml', 'matplotlib', 'dask'},
 }
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'std_msgs', 'geometry_msgs', 'visualization_msgs', 'diagnostic_msgs',
                 'rosgraph_msgs', 'builtin_interfaces', 'rosidl_parser', 'ament_index_python'}
 # package.xml keys of the Python libraries (rosdep names)
 PY_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
-           'matplotlib': 'python3-matplotlib'}
+           'matplotlib': 'python3-matplotlib', 'dask': 'python3-dask'}
 STDLIB = set(sys.stdlib_module_names)
 
 
@@ -96,7 +98,8 @@ ROS_FREE = ('iac_core.assembly', 'iac_core.config', 'iac_scenario.loader', 'iac_
             'iac_runtime.participants.codec', 'iac_runtime.params', 'iac_runtime.supervisor',
             'iac_runtime.participants.vehicle', 'iac_runtime.participants.cable',
             'iac_runtime.participants.env', 'iac_runtime.participants.sensor', 'iac_runtime.participants.guidance',
-            'iac_runtime.monolithic_bag', 'iac_guidance.law')
+            'iac_runtime.monolithic_bag', 'iac_guidance.law', 'iac_campaign.spec', 'iac_campaign.sampling',
+            'iac_campaign.stats', 'iac_campaign.engine', 'iac_campaign.plots')
 BLOCK = ('rclpy', 'rcl_interfaces', 'iac_interfaces', 'rosidl_parser', 'rosidl_runtime_py', 'std_msgs',
          'geometry_msgs', 'visualization_msgs', 'diagnostic_msgs', 'rosgraph_msgs', 'builtin_interfaces')
 
