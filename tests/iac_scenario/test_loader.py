@@ -244,3 +244,21 @@ def test_fuzz_survivors_are_really_valid():
     again = scenario_from_text(scenario_yaml(s), s.source)
     assert again == s
     assert yaml.safe_load(scenario_yaml(s))['vehicles'].keys() == s.raw['vehicles'].keys()
+
+
+# ------------------------------------------------------------------------- environment.turbulence (issue 15)
+def test_turbulence_is_typed_once_with_its_origin_resolved():
+    """The mapping becomes iac_core.turbulence.TurbulenceConfig; without an origin the tangent plane sits at the
+    first vehicle's start (study 2: the LV), or at the flat-Earth origin; model none without gusts is no
+    turbulence at all; a bad value names its key."""
+    from iac_core.turbulence import TurbulenceConfig
+    s = load_scenario('study2_formation', {'environment.turbulence': {'model': 'dryden', 'severity': 'light'}})
+    t = s.environment.turbulence
+    assert isinstance(t, TurbulenceConfig) and t.origin == (45.0, 9.99239, 11500.0) and t.seed == 0
+    s = load_scenario('study2_formation', {'environment.turbulence': {'model': 'none'}})
+    assert s.environment.turbulence is None
+    given = {'model': 'dryden', 'severity': 'light', 'origin': {'lat_deg': 44.0, 'lon_deg': 9.0, 'alt_m': 9000.0}}
+    s = load_scenario('study2_formation', {'environment.turbulence': given})
+    assert s.environment.turbulence.origin == (44.0, 9.0, 9000.0)
+    with pytest.raises(ScenarioError, match=r'study2_formation.yaml: environment.turbulence: unknown key\(s\) '):
+        load_scenario('study2_formation', {'environment.turbulence': {'model': 'dryden', 'intensity': 3}})

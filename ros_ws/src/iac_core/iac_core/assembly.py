@@ -75,7 +75,15 @@ def build_environment(spec: EnvironmentSpec) -> Environment:
         grav = make_gravity('egm96', degree=g.degree)
     else:
         grav = make_gravity(str(g.model))
-    return Environment(grav, atm, spec.wind_ned_mps, earth_rotation=spec.earth_rotation, flat_earth_origin=origin)
+    turb = None
+    if spec.turbulence is not None:
+        from .turbulence import TurbulenceField
+        t = spec.turbulence
+        if t.origin is None:
+            raise ConfigError('environment.turbulence: the tangent-plane origin must be resolved by the scenario layer')
+        turb = TurbulenceField(t, math.radians(t.origin[0]), math.radians(t.origin[1]), t.origin[2], spec.wind_ned_mps)
+    return Environment(grav, atm, spec.wind_ned_mps, earth_rotation=spec.earth_rotation, flat_earth_origin=origin,
+                       turbulence=turb)
 
 
 # --------------------------------------------------------------------------------------------- vehicles
@@ -548,6 +556,10 @@ def reference_run(assembly: Assembly | Scenario, rtol: float = 1e-10, **runner_k
     from .monolithic import MonolithicRunner
     b = assembly if isinstance(assembly, Assembly) else assemble(assembly)
     s = b.scenario
+    if s.environment.turbulence is not None:
+        raise ConfigError('environment.turbulence: the monolithic reference does not model turbulence yet (it samples '
+                          'the environment continuously in time; the distributed modes serve it at every macro step); '
+                          'remove environment.turbulence to compare with the reference')
     table = command_table(b)
     veh = {n: (v.model, v.x0, _switches(table[n], s.macro_step_s)) for n, v in b.vehicles.items()
            if v.model is not None}

@@ -248,6 +248,9 @@ class EnvironmentSpec:
     earth_rotation: bool = True
     flat_earth: GeodeticPoint | None = None
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # Dryden turbulence and 1-cosine gusts (iac_core.turbulence.TurbulenceConfig, its origin resolved by the
+    # scenario layer); None: no turbulence
+    turbulence: Any = None
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ it the callers take one ``sample`` per evaluation):
 * ``output_values(r) -> (lat, lon, alt, density, speed of sound, wind (3), C_ned_from_ecef rows, gravity (3))``
   (``dynamics.vehicle_outputs``).
 """
+import copy
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -122,13 +123,18 @@ class Environment:
     """Gravity + atmosphere + wind over a rotating (or flat) Earth."""
 
     def __init__(self, gravity: GravityModel, atmosphere: AtmosphereModel, wind_ned_mps: Any = (0.0, 0.0, 0.0),
-                 earth_rotation: bool = True, flat_earth_origin: Any = None):
+                 earth_rotation: bool = True, flat_earth_origin: Any = None, turbulence: Any = None):
         wind = np.asarray(wind_ned_mps, dtype=float).reshape(-1)
         if wind.shape != (3,) or not np.all(np.isfinite(wind)):
             raise ConfigError(f'environment.wind_ned_mps must be 3 finite numbers, got {wind_ned_mps!r}')
         self.gravity = gravity
         self.atmosphere = atmosphere
         self.wind_ned_mps = wind
+        # turbulence: an iac_core.turbulence.TurbulenceField (a pure function of (t, r)) added to the wind, or None.
+        # The environment is sampled at its time t_s (0 unless made by at(t_s)): the environment node serves the
+        # field at t_k to the vehicles and the cable points alike.
+        self.turbulence = turbulence
+        self.t_s = 0.0
         self.earth_rotation = bool(earth_rotation) and flat_earth_origin is None
         self.omega_ecef_radps = np.array([0.0, 0.0, OMEGA_EARTH_RADPS if self.earth_rotation else 0.0])
         self.flat_earth_origin = None
@@ -150,6 +156,15 @@ class Environment:
         g_ecef = c0.T @ np.array([0.0, 0.0, g_mps2])
         return cls(UniformGravity(g_ecef), atmosphere, wind_ned_mps, earth_rotation=False,
                    flat_earth_origin=(origin_lat_rad, origin_lon_rad, origin_alt_m))
+
+    def at(self, t_s: float) -> 'Environment':
+        """This environment at sim time t_s [s] (what ``sample`` adds of the turbulence field); without turbulence
+        the environment does not depend on time and ``at`` returns it unchanged."""
+        if self.turbulence is None:
+            return self
+        env = copy.copy(self)
+        env.t_s = float(t_s)
+        return env
 
     def local_frame(self, r_ecef_m):
         """(lat [rad], lon [rad], alt [m], C_ned_from_ecef) at points r (N, 3)."""
@@ -179,6 +194,8 @@ class Environment:
             wind_ecef = np.matmul(self.wind_ned_mps, c)          # C^T w per point: sum_j w_j C[n, j, i]
         else:
             wind_ecef = np.zeros((r.shape[0], 3))
+        if self.turbulence is not None:
+            wind_ecef = wind_ecef + self.turbulence.velocity_ecef_mps(self.t_s, r, alt)
         fields = [getattr(atm, f) for f in _ATM_FIELDS]
         if fields[0].shape[0] != n:
             fields = [v[:n] for v in fields]

@@ -24,7 +24,7 @@ import copy
 import math
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from decimal import Decimal, InvalidOperation
 from pathlib import Path
 from typing import Any, Iterable
@@ -241,7 +241,7 @@ def _atmosphere(V: _V, a: Any, path: str) -> AtmosphereSpec:
 
 def _environment(V: _V, d: Any, path: str) -> EnvironmentSpec:
     d = {} if d is None else d
-    V.mapping(d, path, {'gravity', 'atmosphere', 'earth_rotation', 'flat_earth', 'wind_ned_mps'})
+    V.mapping(d, path, {'gravity', 'atmosphere', 'earth_rotation', 'flat_earth', 'wind_ned_mps', 'turbulence'})
     grav = _gravity(V, d.get('gravity', {'model': 'egm96'}), _join(path, 'gravity'))
     atm = _atmosphere(V, d.get('atmosphere', {'model': 'ussa76'}), _join(path, 'atmosphere'))
     flat = None
@@ -260,7 +260,44 @@ def _environment(V: _V, d: Any, path: str) -> EnvironmentSpec:
     if grav.model == GravityModelKind.UNIFORM and flat is None:
         raise V.err(_join(path, 'gravity.model'), 'uniform gravity needs environment.flat_earth (its down axis)')
     wind = V.vec3(d.get('wind_ned_mps', [0.0, 0.0, 0.0]), _join(path, 'wind_ned_mps'), 'm/s', -200.0, 200.0)
-    return EnvironmentSpec(grav, atm, rot, flat, wind)
+    turb = None
+    if d.get('turbulence') is not None:
+        from iac_core.errors import ConfigError
+        from iac_core.turbulence import turbulence_config_from_mapping
+        try:
+            turb = turbulence_config_from_mapping(d['turbulence'])
+        except ConfigError as e:      # its messages name the key under environment.turbulence
+            raise ScenarioError(f'{V.source}: {e}') from None
+        if turb.model == 'none' and not turb.gusts:
+            turb = None
+    return EnvironmentSpec(grav, atm, rot, flat, wind, turb)
+
+
+def _turbulence_origin(V: _V, env: EnvironmentSpec, vehicles: tuple) -> EnvironmentSpec:
+    """The turbulence's tangent-plane origin when the scenario gives none: the flat-Earth origin, else the first
+    vehicle's initial position (its geodetic point; an ECEF start converted). Written into the typed config, so
+    every process builds the same field."""
+    t = env.turbulence
+    if t is None or t.origin is not None:
+        return env
+    if env.flat_earth is not None:
+        o = (env.flat_earth.lat_deg, env.flat_earth.lon_deg, env.flat_earth.alt_m)
+    else:
+        first = next((v for v in vehicles if v.initial.kind != InitialKind.CABLE), None)
+        if first is None:
+            raise V.err('environment.turbulence.origin', 'required (no vehicle has an initial position to default to)')
+        ini = first.initial
+        if ini.kind == InitialKind.ECEF:
+            from iac_core.earth import geodetic_from_ecef
+            lat, lon, alt = geodetic_from_ecef(tuple(ini.r_ecef_m))
+            o = (math.degrees(float(lat)), math.degrees(float(lon)), float(alt))
+        else:
+            o = (ini.lat_deg, ini.lon_deg, ini.alt_m)
+    from iac_core.errors import ConfigError
+    try:
+        return replace(env, turbulence=replace(t, origin=o))
+    except ConfigError as e:
+        raise ScenarioError(f'{V.source}: {e} (the default origin: {o})') from None
 
 
 def _initial(V: _V, d: Any, path: str, vtype: VehicleType, atm_model: str, cable_placed: bool) -> InitialState:
@@ -571,6 +608,7 @@ def _validate(raw: Any, source: str, base_dir: str) -> Scenario:
     vraw = _vehicle_names(V, raw['vehicles'])
     cable = _cable(V, raw['cable'], 'cable', vraw) if raw.get('cable') is not None else None
     vehicles = _vehicles(V, vraw, env, cable, base_dir)
+    env = _turbulence_origin(V, env, vehicles)
     sensors = _sensors(V, raw.get('sensors'), vraw)
     guidance = _guidance(V, raw.get('guidance'), vraw)
     _check_node_names(V, vehicles, sensors, guidance)

@@ -21,6 +21,7 @@ from iac_core.cable.base import AircraftEnd, CableEnds, CableParams, DeviceEnd
 from iac_core.config import (CableInit, CableModelKind, EnvironmentSpec, FrozenMap, GuidanceMode, GuidanceSpec,
                              SensorSpec, Storage, VehicleSpec, VehicleType)
 from iac_core.errors import ConfigError
+from iac_core.turbulence import GustConfig, TurbulenceConfig
 
 from . import codec
 
@@ -188,7 +189,8 @@ _KINDS = (VehicleConfig, CableConfig, EnvConfig, SensorConfig, GuidanceConfig, R
 
 codec.register(*C.CONFIG_CLASSES, CableParams, EndsState, RecordedTopic, *_KINDS,
                C.VehicleType, C.CableModelKind, C.CableInit, C.GravityModelKind, C.AtmosphereModelKind,
-               C.GuidanceMode, C.Storage, C.InitialKind, C.SensorType, ParticipantKind, CableEndRole)
+               C.GuidanceMode, C.Storage, C.InitialKind, C.SensorType, ParticipantKind, CableEndRole,
+               TurbulenceConfig, GustConfig)
 
 
 def write_config(cfg: ParticipantConfig, path: str | Path) -> Path:

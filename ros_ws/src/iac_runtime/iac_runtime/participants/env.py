@@ -38,15 +38,17 @@ class EnvCore:
         self.env = environment
         self.requesters = list(requesters)
         self.with_gradients = bool(with_gradients)
+        self._t_last_s = 0.0      # the last step's time: an ad-hoc query sees the environment of that step
 
     @classmethod
     def from_config(cls, cfg: EnvConfig) -> EnvCore:
         return cls(build_environment(cfg.environment), cfg.requesters, cfg.with_gradients)
 
-    def _sample(self, p, with_gradients, gradient_points=None):
+    def _sample(self, p, with_gradients, gradient_points=None, t_s=0.0):
+        env = self.env.at(t_s)            # the turbulence field at t_k (no-op without turbulence)
         if with_gradients:
-            return self.env.sample_with_gradients(p, gradient_points=gradient_points)
-        return self.env.sample(p), None
+            return env.sample_with_gradients(p, gradient_points=gradient_points)
+        return env.sample(p), None
 
     def serve(self, k, t_ns, points_by_requester):
         missing = [r for r in self.requesters if r not in points_by_requester]
@@ -60,7 +62,8 @@ class EnvCore:
             raise RangeError(f'environment step {k}: non-finite points from {bad}')
         gpts = C.env_gradient_points(counts)
         try:
-            smp, grads = self._sample(allp, self.with_gradients, gpts)
+            smp, grads = self._sample(allp, self.with_gradients, gpts, t_ns / NS_PER_S)
+            self._t_last_s = t_ns / NS_PER_S
         except IacError as e:
             raise type(e)(f'environment step {k} (t = {t_ns / NS_PER_S:.6g} s): {e}') from None
         return C.env_sample_fields(k, t_ns, self.requesters, counts, allp, smp, grads, gradient_points=gpts)
@@ -74,7 +77,7 @@ class EnvCore:
         if not np.all(np.isfinite(p)):
             return False, 'points_ecef must be finite', None
         try:
-            smp, grads = self._sample(p, with_gradients)
+            smp, grads = self._sample(p, with_gradients, t_s=self._t_last_s)
         except IacError as e:
             return False, str(e), None
         return True, '', C.env_sample_fields(0, 0, ['query'], [p.shape[0]], p, smp, grads)
