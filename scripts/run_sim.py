@@ -130,15 +130,19 @@ def resolve(args, out):
         return _skeleton(args, out)
     from iac_core.assembly import assemble
     from iac_guidance.law import check_guidance
-    from iac_runtime.graph import node_specs, participant_configs
+    from iac_runtime.graph import external_specs, node_specs, participant_configs
     from iac_scenario.loader import Timing, load_scenario, scenario_yaml
     scen = load_scenario(args.scenario, args.set, Timing(args.macro_step_ns, args.duration_ns))
+    ext = [g.name for g in scen.guidance if g.external]
+    if ext and args.mode == 'batch':
+        raise RunError(f'guidance {", ".join(ext)}: an external controller is a node outside the run, and batch mode '
+                       'has no DDS; use --mode processes or single')
     sf = out / 'scenario.yaml'
     sf.write_text(scenario_yaml(scen))
     if args.mode == 'monolithic':
         check_guidance(scen)
     assembly = assemble(scen)
-    specs = [] if args.mode == 'monolithic' else node_specs(participant_configs(assembly))
+    specs = [] if args.mode == 'monolithic' else node_specs(participant_configs(assembly)) + external_specs(scen)
     return Resolved(specs, scen.macro_step_ns, scen.n_steps, sf, scen.name, args.storage or str(scen.recording.storage),
                     scen, assembly)
 

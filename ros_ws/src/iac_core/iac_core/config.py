@@ -323,10 +323,11 @@ class SensorSpec:
 @dataclass(frozen=True)
 class GuidanceSpec:
     name: str
-    plugin: str                      # 'package.module:Class'
+    plugin: str                      # 'package.module:Class' ('' for an external controller)
     mode: GuidanceMode = GuidanceMode.LOCKSTEP
     controls: tuple[str, ...] = ()   # vehicle names whose /<name>/command it publishes
     parameters: FrozenMap = field(default_factory=FrozenMap)
+    external: bool = False           # a node started by the user (any rclpy node), not by run_sim
 
 
 @dataclass(frozen=True)

@@ -151,6 +151,8 @@ def check_guidance(scenario: Scenario) -> None:
     ScenarioError naming the guidance's key path."""
     vehicles = {v.name: str(v.type) for v in scenario.vehicles}
     for g in scenario.guidance:
+        if g.external:
+            continue                 # a node the user starts: nothing to load here
         try:
             load_law(g.plugin, g.controls, dict(g.parameters), vehicles)
         except IacError as e:

@@ -61,6 +61,12 @@ class ClockMaster(Agent):
         self.linger_s = self.declare('linger_s', 2.0, 'max wait for goodbyes after the end [s]', lo=0.0)
         self.status_file = self.declare('status_file', '', 'JSON file with the final/progress status')
         self.progress_period_s = self.declare('progress_period_s', 0.5, 'status_file update period [s]', lo=0.05)
+        # topics an external controller (a node run_sim does not start) publishes / subscribes: the start waits
+        # until the participants' endpoints of these topics are matched with it too
+        self.external_publishers = self.declare_list('external_publishers', Parameter.Type.STRING_ARRAY,
+                                                     'topics published by external controllers')
+        self.external_subscribers = self.declare_list('external_subscribers', Parameter.Type.STRING_ARRAY,
+                                                      'topics subscribed by external controllers')
 
         self.registry = {}            # participant -> last Register
         self.pids = {}
@@ -109,14 +115,21 @@ class ClockMaster(Agent):
         for ins, _, outs, _ in entries.values():
             n_sub.update(set(ins))
             n_pub.update(set(outs))
+        n_pub.update(self.external_publishers)
+        n_sub.update(self.external_subscribers)
+        ext = set(self.external_publishers) | set(self.external_subscribers)
         problems = []
         for p, (ins, in_c, outs, out_c) in entries.items():
             for topic, c in zip(ins, in_c):
                 if c < n_pub[topic]:
-                    problems.append(f'{p}: subscription {topic} matched {c} of {n_pub[topic]} publishers')
+                    problems.append(f'{p}: subscription {topic} matched {c} of {n_pub[topic]} publishers'
+                                    + (' (an external controller: is it running on this domain?)' if topic in ext
+                                       else ''))
             for topic, c in zip(outs, out_c):
                 if c < n_sub[topic]:
-                    problems.append(f'{p}: publisher {topic} matched {c} of {n_sub[topic]} subscriptions')
+                    problems.append(f'{p}: publisher {topic} matched {c} of {n_sub[topic]} subscriptions'
+                                    + (' (an external controller: is it running on this domain?)' if topic in ext
+                                       else ''))
         return problems
 
     def _on_register(self, buf):

@@ -24,7 +24,8 @@ from .participants import sensor as sensor_p
 from .participants import vehicle as vehicle_p
 from .participants.config import (CableConfig, CableEndRole, EndsState, EnvConfig, GuidanceConfig, ParticipantConfig,
                                   RecordedTopic, SensorConfig, VehicleConfig)
-from .ports import Ports
+from . import topics as T
+from .ports import VEHICLE_COMMAND, Ports
 
 __all__ = ['NodeRole', 'TopicSpec', 'NodeSpec', 'NODE_MODULES', 'VEHICLE_MODULES', 'participant_configs',
            'ports_of', 'node_specs', 'CABLE_NAME', 'ENV_NAME']
@@ -45,6 +46,8 @@ class NodeRole(enum.StrEnum):
     CLOCK_MASTER = 'clock_master'
     RECORDER = 'recorder'
     FREE = 'free'                   # free-running (a free guidance): not awaited by the clock master
+    EXTERNAL = 'external'           # a controller the user starts (scenario: external: true): not started, not
+    #                                 awaited by the clock master; its command topics are recorded
 
 
 @dataclass(frozen=True)
@@ -107,7 +110,23 @@ def participant_configs(assembly: Assembly) -> list[ParticipantConfig]:
         out.append(_cable_config(assembly))
     out += [SensorConfig(s.name, sc.macro_step_ns, s) for s in sc.sensors]
     vtypes = freeze(dict(sc.vehicle_types()))
-    out += [GuidanceConfig(g.name, sc.macro_step_ns, g, vtypes) for g in sc.guidance]
+    out += [GuidanceConfig(g.name, sc.macro_step_ns, g, vtypes) for g in sc.guidance if not g.external]
+    return out
+
+
+def external_specs(scenario: Any) -> list[NodeSpec]:
+    """The scenario's external controllers (``external: true``) as NodeSpecs of role EXTERNAL: nothing is started
+    for them; the recorder records their command topics (one per step in lock-step mode), and a lock-step run
+    starts only once their ``/<vehicle>/command`` publishers and ``/<vehicle>/state`` subscriptions of the
+    vehicles they control are matched (``params['publishes' / 'subscribes']``; the clock master counts them)."""
+    out = []
+    for g in scenario.guidance:
+        if g.external:
+            lock = g.mode == GuidanceMode.LOCKSTEP
+            outs = [TopicSpec(T.command_topic(v), VEHICLE_COMMAND, lock) for v in g.controls]
+            waits = {'subscribes': [T.state_topic(v) for v in g.controls] if lock else [],
+                     'publishes': [t.topic for t in outs] if lock else []}     # free-running: nobody waits
+            out.append(NodeSpec(g.name, '', waits, outs, NodeRole.EXTERNAL, None))
     return out
 
 

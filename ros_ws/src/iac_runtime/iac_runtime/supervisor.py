@@ -55,7 +55,7 @@ def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file
     if markers_every_n_steps is None:
         markers_every_n_steps = 10 if scenario_file else 0
     out_dir = Path(out_dir)
-    participants = [s.name for s in specs if s.role != NodeRole.FREE]
+    participants = [s.name for s in specs if s.role not in (NodeRole.FREE, NodeRole.EXTERNAL)]
     rec = None
     if record:
         rec_cfg = RecorderConfig('recorder', str(out_dir / 'bag'), Storage(storage),
@@ -63,11 +63,16 @@ def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file
                                  scenario_name, version or software_version(), mode, int(markers_every_n_steps))
         rec = NodeSpec('recorder', 'iac_runtime.recorder', {}, [], NodeRole.RECORDER, rec_cfg)
         participants.append('recorder')
-    master = NodeSpec('clock_master', 'iac_runtime.clock_master', {
+    master_params = {
         'expected_participants': participants, 'dt_ns': int(dt_ns), 'last_step': int(last_step),
         'step_timeout_s': float(step_timeout_s), 'startup_timeout_s': float(startup_timeout_s),
-        'status_file': str(out_dir / 'status.json')}, [], NodeRole.CLOCK_MASTER)
-    plan = [master] + list(specs) + ([rec] if rec is not None else [])
+        'status_file': str(out_dir / 'status.json')}
+    ext = [s for s in specs if s.role == NodeRole.EXTERNAL]
+    if ext:      # the start waits for the external controllers' endpoints too (graph.external_specs)
+        master_params['external_publishers'] = [t for s in ext for t in s.params.get('publishes', [])]
+        master_params['external_subscribers'] = [t for s in ext for t in s.params.get('subscribes', [])]
+    master = NodeSpec('clock_master', 'iac_runtime.clock_master', master_params, [], NodeRole.CLOCK_MASTER)
+    plan = [master] + list(specs) + ([rec] if rec is not None else [])   # EXTERNAL specs: recorded, not started
     names = [s.name for s in plan]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -243,13 +248,13 @@ class Supervisor:
         if self.mode in ('single', 'batch'):
             plan_path = self.out_dir / 'plan.json'
             specs = [{'name': s.name, 'module': s.module, 'params': node_params(s, self.out_dir), 'role': str(s.role)}
-                     for s in self.plan]
+                     for s in self.plan if s.role != NodeRole.EXTERNAL]
             plan_path.write_text(json.dumps({'specs': specs}, indent=1))
             argv = [self.python, '-m', 'iac_runtime.container', '--plan', str(plan_path)]
             self._spawn('container', argv + (['--batch'] if self.mode == 'batch' else []), env)
             return
         t0 = time.monotonic()
-        order = sorted((s for s in self.plan if s.name not in self.omit),
+        order = sorted((s for s in self.plan if s.name not in self.omit and s.role != NodeRole.EXTERNAL),
                        key=lambda s: self.start_delays.get(s.name, 0.0))
         for s in order:
             pf = self.out_dir / 'params' / f'{s.name}.yaml'

@@ -546,8 +546,19 @@ def _guidance(V: _V, graw: Any, vraw: dict) -> tuple:
     for k, g in graw.items():
         p = f'guidance.{k}'
         V.name(k, p)
-        V.mapping(g, p, {'plugin', 'mode', 'controls', 'parameters'}, required=('plugin', 'controls'))
-        plugin = _check_identifier(V, _join(p, 'plugin'), g['plugin'])
+        V.mapping(g, p, {'plugin', 'external', 'mode', 'controls', 'parameters'}, required=('controls',))
+        external = V.boolean(g['external'], _join(p, 'external')) if 'external' in g else False
+        if external:
+            for bad in ('plugin', 'parameters'):
+                if bad in g:
+                    raise V.err(_join(p, bad), 'an external controller (external: true) is a node you start '
+                                               'yourself: it takes no plugin or parameters here')
+            plugin = ''
+        else:
+            if 'plugin' not in g:
+                raise V.err(_join(p, 'plugin'), "missing required field (or external: true for a node you start "
+                                                "yourself)")
+            plugin = _check_identifier(V, _join(p, 'plugin'), g['plugin'])
         mode = GuidanceMode(V.choice(g.get('mode', 'lockstep'), _join(p, 'mode'), GuidanceMode))
         c = g['controls']
         if not isinstance(c, list) or not c or not all(isinstance(x, str) and x in vraw for x in c):
@@ -559,7 +570,8 @@ def _guidance(V: _V, graw: Any, vraw: dict) -> tuple:
             if vraw[x].get('type') == VehicleType.PRESCRIBED:
                 raise V.err(_join(p, 'controls'), f'vehicle {x!r} is prescribed and takes no commands')
             controlled[x] = k
-        guidance.append(GuidanceSpec(k, plugin, mode, tuple(c), _guidance_parameters(V, g, p)))
+        params = FrozenMap({}) if external else _guidance_parameters(V, g, p)
+        guidance.append(GuidanceSpec(k, plugin, mode, tuple(c), params, external))
     return tuple(guidance)
 
 

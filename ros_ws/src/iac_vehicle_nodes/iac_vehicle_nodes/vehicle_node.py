@@ -6,8 +6,10 @@ the vehicle's specification, its assembled initial state and interface force, it
 
 Subscribes and publishes what ``iac_runtime.participants.vehicle.ports`` declares: ``/env/sample`` (gated),
 ``/cable/force`` (gated; the aircraft and capturing device of the cable link), ``/<vehicle>/command`` (gated for a
-lock-step guidance, latest-held for a free-running one); ``/<vehicle>/state`` (one per step), ``/<vehicle>/status``
-(diagnostic_msgs/DiagnosticArray, on events: rejected, saturated or rate-limited commands, ground impact).
+lock-step guidance, latest-held for a free-running one; without a declared controller only listened to, to report a
+publisher nobody declared); ``/<vehicle>/state`` (one per step), ``/<vehicle>/status``
+(diagnostic_msgs/DiagnosticArray, on events: rejected, saturated or rate-limited commands, ignored commands of an
+undeclared source, ground impact).
 """
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -16,7 +18,7 @@ from iac_core.errors import ConfigError
 from iac_runtime import wire as C
 from iac_runtime.lockstep import Participant, participant_main, read_node_config
 from iac_runtime.participants.config import VehicleConfig
-from iac_runtime.participants.vehicle import COMMAND_KEY, ENV_KEY, FORCE_KEY, VehicleCore, ports
+from iac_runtime.participants.vehicle import COMMAND_KEY, ENV_KEY, FORCE_KEY, UNDECLARED_KEY, VehicleCore, ports
 from iac_runtime.ports import OutputRole
 
 
@@ -53,6 +55,10 @@ class VehicleNode(Participant):
             if self.guidance_mode == GuidanceMode.LOCKSTEP or stamp != self._last_cmd_stamp:
                 cmd, source = C.command_from_msg(msg), msg.source or 'guidance'
                 self._last_cmd_stamp = stamp
+        foreign = inputs.get(UNDECLARED_KEY)
+        if foreign is not None:
+            self.core.note_undeclared(k, (foreign.header.stamp.sec, foreign.header.stamp.nanosec, foreign.step),
+                                      foreign.source)
         self.core.step(k, t_ns, inputs[ENV_KEY], inputs.get(FORCE_KEY), cmd, source, last=self.is_last_step(k))
         if self.core.ground_impact is not None and not self._impact_reported:
             self._impact_reported = True

@@ -41,6 +41,9 @@ from .config import CableEndRole, VehicleConfig
 ENV_KEY = InputKey(InputRole.ENV)
 FORCE_KEY = InputKey(InputRole.FORCE)
 COMMAND_KEY = InputKey(InputRole.COMMAND)
+# /<vehicle>/command of a vehicle the scenario declares no controller for: listened to (latest held) only to report
+# a publisher nobody declared -- its commands are never flown
+UNDECLARED_KEY = InputKey(InputRole.COMMAND, 'undeclared')
 
 
 def ports(cfg: VehicleConfig) -> Ports:
@@ -53,6 +56,8 @@ def ports(cfg: VehicleConfig) -> Ports:
     if cfg.guidance is not None:
         ins.append(InputPort(T.command_topic(cfg.name), VEHICLE_COMMAND, COMMAND_KEY,
                              gated=cfg.guidance == GuidanceMode.LOCKSTEP))
+    elif cfg.vehicle.type != VehicleType.PRESCRIBED:
+        ins.append(InputPort(T.command_topic(cfg.name), VEHICLE_COMMAND, UNDECLARED_KEY, gated=False))
     outs = (OutputPort(T.state_topic(cfg.name), VEHICLE_STATE, OutputRole.STATE),
             OutputPort(T.status_topic(cfg.name), DIAGNOSTIC_ARRAY, OutputRole.STATUS, per_step=False))
     return Ports(tuple(ins), outs)
@@ -82,6 +87,8 @@ class VehicleCore:
         self.cmd = None                 # CommandResult of the current step
         self.events = []                # (k, text) of rejected / saturated / limited commands (status topic)
         self.ground_impact = None       # (k, t_s) of the first step that ended below the ground
+        self.undeclared = {}            # source -> commands received from it without a declared controller
+        self._undeclared_last = None
         self._last_flags = ()
 
     @property
@@ -108,6 +115,20 @@ class VehicleCore:
                 parts.append(f'rate limited: {list(res.rate_limited)}')
             self.events.append((k, 'warn', f'{self.name} command at step {k}: ' + '; '.join(parts)))
         self._last_flags = flags
+
+    def note_undeclared(self, k: int, stamp: tuple, source: str) -> None:
+        """A command arrived on /<name>/command although the scenario declares no controller for this vehicle: it
+        is not flown; the first one of each source is reported (status event), every one counted."""
+        if stamp == self._undeclared_last:
+            return
+        self._undeclared_last = stamp
+        src = source or '<no source>'
+        first = src not in self.undeclared
+        self.undeclared[src] = self.undeclared.get(src, 0) + 1
+        if first:
+            self.events.append((k, 'warn', f'{self.name}: ignored a command on /{self.name}/command from '
+                                           f'{src!r}: the scenario declares no controller for {self.name} (declare '
+                                           f'one: guidance.<name>: {{external: true, controls: [{self.name}]}})'))
 
     def take_events(self):
         ev, self.events = self.events, []
