@@ -6,6 +6,8 @@
   processes   (b) study 2 in processes mode with recording
   single      (c) study 2 in single mode (all nodes in one process)
   batch       (e) study 2 in batch mode (single mode without DDS or an rclpy context)
+  realtime    (f) study 2 in processes mode paced at --real-time-factor 1 (--realtime-duration s, default 60):
+                  the achieved factor and its error (target: within 1 %)
   monolithic  (d) study 2 with the monolithic iac_core reference runner (no ROS)
   skeleton_single  (extra) the skeleton in single mode
   wait_strategies  (extra) round trip between two processes: raw wait set / EventsExecutor / spin_once
@@ -60,7 +62,12 @@ def run_case(name, args, out_root):
             'steps_per_s': s.get('steps_per_s'),
             'real_time_factor': s.get('real_time_factor'), 'cpu_per_step_us': s.get('cpu_per_step_us'),
             'macro_step_s': s.get('macro_step_s'), 'sim_time_s': s.get('sim_time_s'),
-            'stepping_wall_s': s.get('wall_time_s'), 'wall_s': wall, 'mode': s.get('mode')}
+            'stepping_wall_s': s.get('wall_time_s'), 'wall_s': wall, 'mode': s.get('mode'),
+            'startup_s': s.get('startup_s'),
+            **({'real_time_factor_target': s['real_time_factor_target'],
+                'real_time_factor_error': (s['real_time_factor'] / s['real_time_factor_target'] - 1.0
+                                           if s.get('real_time_factor') else None),
+                'pacing_late_steps': s.get('pacing_late_steps')} if s.get('real_time_factor_target') else {})}
 
 
 def wait_strategies(n, domain):
@@ -90,7 +97,10 @@ def main(argv=None):
     ap.add_argument('--duration', type=float, default=5.0, help='sim time of the study-2 runs [s]')
     ap.add_argument('--skeleton-duration', type=float, default=10.0, help='sim time of the skeleton runs [s]')
     ap.add_argument('--round-trips', type=int, default=3000, help='round trips per wait-strategy measurement')
-    ap.add_argument('--only', default='skeleton,processes,single,batch,monolithic,skeleton_single,wait_strategies',
+    ap.add_argument('--realtime-duration', type=float, default=60.0,
+                    help='sim time of the real-time pacing run (--real-time-factor 1) [s]')
+    ap.add_argument('--only', default='skeleton,processes,single,batch,monolithic,realtime,skeleton_single,'
+                                      'wait_strategies',
                     help='comma-separated subset of the cases')
     ap.add_argument('--domain-id', type=int,
                     help='ROS_DOMAIN_ID for the runs (default: $ROS_DOMAIN_ID or 1 + pid %% 100)')
@@ -103,6 +113,8 @@ def main(argv=None):
         'processes': ['--scenario', STUDY2, '--mode', 'processes', '--duration', str(args.duration)],
         'single': ['--scenario', STUDY2, '--mode', 'single', '--duration', str(args.duration)],
         'batch': ['--scenario', STUDY2, '--mode', 'batch', '--duration', str(args.duration)],
+        'realtime': ['--scenario', STUDY2, '--mode', 'processes', '--duration', str(args.realtime_duration),
+                     '--real-time-factor', '1'],
         'monolithic': ['--scenario', STUDY2, '--mode', 'monolithic', '--duration', str(args.duration)],
         'skeleton_single': ['--scenario', 'skeleton', '--mode', 'single', '--duration', str(args.skeleton_duration)],
     }

@@ -71,6 +71,9 @@ def parse_args(argv):
     ap.add_argument('--startup-timeout', type=float, default=60.0, help='all participants must register within [s]')
     ap.add_argument('--stop-grace', type=float, default=5.0,
                     help='after the run ended, time the nodes get to exit by themselves before SIGTERM/SIGKILL [s]')
+    ap.add_argument('--real-time-factor', type=float, metavar='X',
+                    help='hold sim time / wall time at X (e.g. 1 for real time: free-running external nodes, '
+                         'hardware in the loop); default: as fast as possible')
     ap.add_argument('--no-progress', action='store_true', help='no progress output')
     ap.add_argument('--cable-points', type=int, default=21, help='skeleton only: cable interpolation points')
     ap.add_argument('--skeleton-fault', action='append', default=[], metavar='VEHICLE:PARAM=STEP',
@@ -78,6 +81,13 @@ def parse_args(argv):
     args = ap.parse_args(argv)
     if args.domain_id is not None and not 0 <= args.domain_id <= 101:
         ap.error(f'--domain-id must be in 0..101 (Fast DDS default ports), got {args.domain_id}')
+    x = args.real_time_factor
+    if x is not None:
+        if not (math.isfinite(x) and 1e-3 <= x <= 1e3):
+            ap.error(f'--real-time-factor must be a number in [0.001, 1000], got {x}')
+        if args.mode == 'monolithic':
+            ap.error('--real-time-factor paces the lock-step clock: it applies to processes, single and batch mode, '
+                     'not to the monolithic reference')
     for name in ('step_timeout', 'startup_timeout', 'stop_grace'):
         v = getattr(args, name)
         if not (math.isfinite(v) and v >= 0.1):
@@ -192,7 +202,8 @@ def run_distributed(args, r, out, domain, summary):
     from iac_runtime.supervisor import Progress, Supervisor, make_plan, run_cpu_per_step_us
     plan = make_plan(r.specs, out_dir=out, dt_ns=r.dt_ns, last_step=r.last_step, storage=r.storage,
                      scenario_file=r.scenario_file, scenario_name=r.name, mode=args.mode,
-                     step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout)
+                     step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout,
+                     real_time_factor=args.real_time_factor or 0.0)
     progress = Progress(r.last_step * r.dt_ns / NS_PER_S, enabled=not args.no_progress)
     sup = Supervisor(plan, out, mode=args.mode, domain_id=domain, progress=progress, stop_grace_s=args.stop_grace)
     res = sup.run()
@@ -201,6 +212,9 @@ def run_distributed(args, r, out, domain, summary):
     summary['cpu_per_step_us'] = run_cpu_per_step_us(res.stats, res.status.get('steps_completed'))
     t_tick = res.status.get('first_tick_unix_s')
     summary['startup_s'] = t_tick - T_START if t_tick else None
+    if args.real_time_factor:
+        summary['real_time_factor_target'] = args.real_time_factor
+        summary['pacing_late_steps'] = res.status.get('pacing_late_steps')
     return {'state': res.state, 'message': res.message, 'exit_code': res.exit_code, 'status': res.status}
 
 
@@ -260,6 +274,10 @@ def main(argv=None):
             early = f'; {res["message"]}' if 'ended early' in (res.get('message') or '') else ''
             print(f'run_sim: done: {steps} steps, {wall:.2f} s wall, real-time factor '
                   f'{summary["real_time_factor"] or 0:.2f}; {out / "summary.json"}{early}', file=sys.stderr)
+            if summary.get('pacing_late_steps'):
+                print(f'run_sim: warning: the run could not hold the real-time factor '
+                      f'{args.real_time_factor:g}: {summary["pacing_late_steps"]} steps began more than one '
+                      f'macro step late', file=sys.stderr)
         return res['exit_code']
     except RunError as exc:
         print(f'run_sim: error: {exc}', file=sys.stderr)

@@ -61,6 +61,12 @@ class ClockMaster(Agent):
         self.linger_s = self.declare('linger_s', 2.0, 'max wait for goodbyes after the end [s]', lo=0.0)
         self.status_file = self.declare('status_file', '', 'JSON file with the final/progress status')
         self.progress_period_s = self.declare('progress_period_s', 0.5, 'status_file update period [s]', lo=0.05)
+        # real-time pacing: tick k is issued no earlier than t_first_tick + t_k / real_time_factor (0: as fast as
+        # possible). For runs with free-running external nodes or hardware in the loop.
+        self.real_time_factor = self.declare('real_time_factor', 0.0, 'sim time / wall time to hold (0: as fast as '
+                                             'possible)', lo=0.0, hi=1e6)
+        self._due = None              # (k, monotonic time) of a paced tick not issued yet
+        self.pacing_late_steps = 0    # ticks issued later than due by more than one macro step of wall time
         # topics an external controller (a node run_sim does not start) publishes / subscribes: the start waits
         # until the participants' endpoints of these topics are matched with it too
         self.external_publishers = self.declare_list('external_publishers', Parameter.Type.STRING_ARRAY,
@@ -203,7 +209,20 @@ class ClockMaster(Agent):
                 self._end(RunStatus.DONE, f'completed {self.k + 1} steps' + (
                     f'; ended early: {self.end_reason}' if self.end_reason else ''))
             else:
-                self._tick(self.k + 1)
+                self._next_tick(self.k + 1)
+
+    def _next_tick(self, k):
+        """Tick k now, or at its due time when paced (poll issues it)."""
+        if self.real_time_factor > 0.0:
+            due = self.t_first_tick + k * self.dt_ns / NS_PER_S / self.real_time_factor
+            now = time.monotonic()
+            if now < due:
+                self._due = (k, due)
+                self.wake_at = due
+                return
+            if now - due > self.dt_ns / NS_PER_S / self.real_time_factor:
+                self.pacing_late_steps += 1
+        self._tick(k)
 
     def _end(self, state, message):
         if self.state in (RunStatus.DONE, RunStatus.FAILED, RunStatus.STOPPED):
@@ -229,6 +248,13 @@ class ClockMaster(Agent):
                 self._end(RunStatus.FAILED, f'start-up timeout after {self.startup_timeout_s:g} s: '
                                             + '; '.join(problems[:6]))
         elif self.state == RunStatus.RUNNING:
+            if self._due is not None:
+                k, due = self._due
+                if now < due:
+                    return due if due < now + 0.05 else now + 0.05
+                self._due = self.wake_at = None
+                self._tick(k)
+                return now + 0.05
             if now - self._t_tick > self.step_timeout_s:
                 silent = [p for p in self.expected if p not in self.acked]
                 self._end(RunStatus.FAILED, f'step {self.k}: no acknowledgement within {self.step_timeout_s:g} s '
@@ -255,6 +281,8 @@ class ClockMaster(Agent):
                 'wall_s': (self.wall_s or (time.monotonic() - self.t_first_tick if self.t_first_tick else 0.0)),
                 'participants': sorted(self.registry), 'pids': self.pids,
                 'first_tick_unix_s': self.first_tick_unix_s,
+                **({'real_time_factor_target': self.real_time_factor, 'pacing_late_steps': self.pacing_late_steps}
+                   if self.real_time_factor > 0.0 else {}),
                 **({'no_goodbye': self.no_goodbye} if self.no_goodbye is not None else {})}
 
     def _publish_status(self):

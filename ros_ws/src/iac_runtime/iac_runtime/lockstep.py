@@ -405,6 +405,7 @@ class Agent:
         self.exit_code = 0
         self.final_message = ''
         self.stats = {}
+        self.wake_at = None        # monotonic time the agent wants poll() at, set between polls (paced ticks)
 
     # -- endpoints ------------------------------------------------------------------------------------------
     def _raw_subscription(self, topic, msg_type, handler, qos, raw=True):
@@ -908,6 +909,10 @@ class Runner:
                     continue
             elif all(a.done for a in agents):
                 return
+            for a in agents:                    # a deadline set since the last poll (the master's paced tick)
+                w = a.wake_at
+                if w is not None and w < next_poll:
+                    next_poll = w
             if _SUBS_VERSION[0] != version:     # an agent created or destroyed a subscription: rebuild
                 self._build()
                 return self.run(deadline)

@@ -47,7 +47,7 @@ MASTER_STARTUP_SLACK_S = 30.0   # before: its start-up timeout (counted from its
 
 def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file='', scenario_name='',
               mode='processes', step_timeout_s=10.0, startup_timeout_s=60.0, record=True, version=None,
-              markers_every_n_steps=None):
+              markers_every_n_steps=None, real_time_factor=0.0):
     """[clock master] + specs + [recorder] for a run writing into out_dir.
 
     ``markers_every_n_steps``: the recorder writes /viz/markers (MarkerArray of the vehicles and the cable)
@@ -67,6 +67,8 @@ def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file
         'expected_participants': participants, 'dt_ns': int(dt_ns), 'last_step': int(last_step),
         'step_timeout_s': float(step_timeout_s), 'startup_timeout_s': float(startup_timeout_s),
         'status_file': str(out_dir / 'status.json')}
+    if real_time_factor:
+        master_params['real_time_factor'] = float(real_time_factor)
     ext = [s for s in specs if s.role == NodeRole.EXTERNAL]
     if ext:      # the start waits for the external controllers' endpoints too (graph.external_specs)
         master_params['external_publishers'] = [t for s in ext for t in s.params.get('publishes', [])]
