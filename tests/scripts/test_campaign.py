@@ -108,3 +108,51 @@ def test_a_folder_of_another_campaign_and_a_bad_spec_are_refused(done, tmp_path)
     r = campaign('--spec', bad, '--out', tmp_path / 'o')
     assert r.returncode == 2 and 'dispersions.vehicles.lv.initial.alt_m.std: must be > 0' in r.stderr
     assert not (tmp_path / 'o').exists()
+
+
+def _free_port():
+    import socket
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def test_a_scheduler_and_two_workers_started_by_hand(done, tmp_path):
+    """The multi-machine path on one machine: `dask scheduler` and two `dask worker` processes started by hand
+    (loopback only, started and stopped by PID here); the campaign is submitted with --scheduler, and each run
+    lands in its folder with the same result as the embedded cluster's run of the same index (its seed and values
+    depend on the master seed and the index only)."""
+    import signal
+    import time
+    dask = Path(sys.executable).parent / 'dask'
+    port = _free_port()
+    addr = f'tcp://127.0.0.1:{port}'
+    procs = [subprocess.Popen([str(dask), 'scheduler', '--host', '127.0.0.1', '--port', str(port),
+                               '--no-dashboard'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        time.sleep(3.0)
+        for i in range(2):
+            procs.append(subprocess.Popen([str(dask), 'worker', addr, '--nthreads', '1', '--nworkers', '1',
+                                           '--no-dashboard', '--host', '127.0.0.1', '--name', f'w{i}'],
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                          env=dict(os.environ)))
+        spec = tmp_path / 't2.yaml'
+        spec.write_text(SPEC.replace('runs: 4', 'runs: 2'))
+        r = campaign('--spec', spec, '--out', tmp_path / 'out', '--scheduler', addr)
+        assert r.returncode == 0, r.stderr[-3000:]
+        c = json.loads((tmp_path / 'out' / 'campaign.json').read_text())
+        assert (c['n_runs'], c['n_completed'], c['n_failed']) == (2, 2, 0)
+        _, embedded, _ = done                 # the same spec (master seed 99) on the embedded LocalCluster
+        for i in (0, 1):
+            a = json.loads((runs(tmp_path / 'out')[i] / 'summary.json').read_text())['final_states']
+            b = json.loads((runs(embedded)[i] / 'summary.json').read_text())['final_states']
+            assert a == b, i
+    finally:
+        for p in reversed(procs):
+            p.send_signal(signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
