@@ -460,6 +460,8 @@ def _assemble_cable(scenario: Scenario, spec: CableSpec, vehicles: Mapping[str, 
             assert dev is not None      # the same model returned a DeviceEnd a moment ago
             x_cd = np.concatenate((dev.r_ecef_m, dev.v_ecef_mps))
             ends = CableEnds(ac_end, device_end(x_cd, ac_end.a_ecef_mps2))
+        # what the initialization chose that a rebuilt model needs (the modal beam's towed test weight)
+        options.update(getattr(cab, 'restore_options', dict)())
     except ScenarioError:
         raise
     except (IacError, TypeError) as e:

@@ -88,7 +88,7 @@ exceeds ~3.5 (study 1: ~5), while the converged cable (lumped mass, finite diffe
 equilibrium and refuses an unstable combination with the reason.
 """
 import math
-from typing import Callable, Optional, Union
+from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 import scipy.linalg
@@ -147,6 +147,16 @@ TOWED_GROWTH_TOL_PER_S = 1e-3
 DEVICE_LOAD_TOL_N = 1e-6
 DEVICE_LOAD_MAX_PASSES = 20
 
+# Towed test weight (``_towed_test_weight``): the slope step of the drag's central difference [-], the polynomial
+# degree of h = p_w' L / N in xi (study 1's h varies smoothly along the cable: N from 5.7 to 3 kN, the inclination
+# from ~12 to ~18 deg), and the |h| below which the weight is 1 (Galerkin; e - 1 < 1e-9 over the cable).
+WEIGHT_SLOPE_STEP = 1e-6
+WEIGHT_POLY_DEGREE = 4
+WEIGHT_MIN_H = 1e-9
+WEIGHT_EXPONENT = 1.0
+# |H| = |int h| bound of an accepted weight: e between e^-50 and e^50 (study 1: |H(1)| = 7.2)
+WEIGHT_MAX_H = 50.0
+
 DeviceLoad = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -182,6 +192,27 @@ def validate_options(n_modes=1, order='first', n_points=21, joint_stiffness_Npm=
     return dict(n_modes=int(n_modes), order=order, n_points=int(n_points),
                 joint_stiffness_Npm=None if joint_stiffness_Npm is None else float(joint_stiffness_Npm),
                 joint_damping_Nspm=None if joint_damping_Nspm is None else float(joint_damping_Nspm))
+
+
+def _checked_test_weight(coef) -> Optional[shapes.ResidualWeight]:
+    """The ``test_weight`` option (the polynomial h(xi) of a ``shapes.ResidualWeight``, lowest coefficient first, as
+    ``ModalBeamCable.restore_options`` returns it; set by the assembly, not offered to scenarios) or None."""
+    if coef is None:
+        return None
+    try:
+        c = np.asarray(coef, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        c = np.empty(0)
+    if not (1 <= c.size <= WEIGHT_POLY_DEGREE + 1 and np.all(np.isfinite(c)) and _weight_range(c) <= WEIGHT_MAX_H):
+        raise ConfigError(f'modal_beam.test_weight must be 1..{WEIGHT_POLY_DEGREE + 1} finite polynomial '
+                          f'coefficients of h with |int_0^xi h| <= {WEIGHT_MAX_H:g} on [0, 1], got {coef!r}')
+    return shapes.ResidualWeight(c)
+
+
+def _weight_range(coef) -> float:
+    """max |H(xi)| = |int_0^xi h| on [0, 1] (201 points) of the polynomial h with coefficients ``coef``."""
+    big_h = np.polynomial.Polynomial(np.asarray(coef, dtype=float)).integ(lbnd=0.0)
+    return float(np.max(np.abs(big_h(np.linspace(0.0, 1.0, 201)))))
 
 
 def coupled_joint_stiffness_Npm(device_mass_kg: float, macro_step_s: float,
@@ -357,17 +388,14 @@ class ModalBeamCable(CableModel):
 
     def __init__(self, params: CableParams, n_modes: int = 1, order: str = 'first',
                  joint_stiffness_Npm: Optional[float] = None, joint_damping_Nspm: Optional[float] = None,
-                 n_points: int = 21):
+                 n_points: int = 21, test_weight: Optional[Sequence[float]] = None):
         super().__init__(params)
         opts = validate_options(n_modes, order, n_points, joint_stiffness_Npm, joint_damping_Nspm,
                                 n_modes_max=shapes.MAX_MODES)
         self._init_options(opts)
-        si = shapes.ShapeIntegrals(self.n_modes)
-        self._si = si
-        self._init_matrices(si)
-        self._init_points()
-        self._init_loads(si)
-        self._init_step_constants()
+        self._si = shapes.ShapeIntegrals(self.n_modes)
+        self.test_weight: Optional[shapes.ResidualWeight] = None
+        self._build(_checked_test_weight(test_weight))
         self._y = np.zeros(2 * self.nq)
         self._last_env = None
         self._kin_cache = None      # (state array, its _point_kinematics)
@@ -376,6 +404,18 @@ class ModalBeamCable(CableModel):
         self._initialized = False
 
     # ------------------------------------------------------------------ construction (one seam each)
+    def _build(self, weight: Optional[shapes.ResidualWeight]) -> None:
+        """All constant matrices for the bending test weight ``weight`` (None: Galerkin, test = trial functions;
+        else the weighted residual with test functions e phi_i, module docstring "Towed stability")."""
+        si = self._si
+        self.test_weight = weight
+        self._tb = si if weight is None else shapes.WeightedBendingIntegrals(self.n_modes, weight)
+        self._init_matrices(si)
+        self._init_points()
+        self._init_loads(si)
+        self._init_step_constants()
+        self._kin_cache = None
+
     def _init_options(self, opts):
         """Options (validated by ``validate_options``), the joint's default rules and the coordinate slices."""
         p = self.params
@@ -400,8 +440,9 @@ class ModalBeamCable(CableModel):
         p, L, m = self.params, self.length_m, self.mpl_kgpm
         polar_inertia = p.density_kgpm3 * math.pi * p.diameter_m**4 / 32.0       # rho J_p [kg m]
         self.polar_inertia_kgm = polar_inertia
-        blocks_m = [m * L * si.rod_mass, m * L * si.bend_mass, m * L * si.bend_mass, polar_inertia * L * si.rod_mass]
-        blocks_k = [p.ea_N / L * si.rod_stiff, p.ei_Nm2 / L**3 * si.bend_stiff, p.ei_Nm2 / L**3 * si.bend_stiff,
+        tb = self._tb       # bending: test functions (e phi) against trial functions phi (e = 1: Galerkin)
+        blocks_m = [m * L * si.rod_mass, m * L * tb.bend_mass, m * L * tb.bend_mass, polar_inertia * L * si.rod_mass]
+        blocks_k = [p.ea_N / L * si.rod_stiff, p.ei_Nm2 / L**3 * tb.bend_stiff, p.ei_Nm2 / L**3 * tb.bend_stiff,
                     p.gj_Nm2 / L * si.rod_stiff]
         mm = scipy.linalg.block_diag(*blocks_m)
         kk = scipy.linalg.block_diag(*blocks_k)
@@ -495,6 +536,34 @@ class ModalBeamCable(CableModel):
         self._tip_map = np.zeros((4, nq))                                        # v_L, w_L, u_L, theta_L
         self._tip_map[0, self._iv], self._tip_map[1, self._iw] = self._phi_l, self._phi_l
         self._tip_map[2, self._ia], self._tip_map[3, self._it] = self._psi_l, self._psi_l
+        self._init_test_side(xi)
+
+    def _init_test_side(self, xi):
+        """The test-function side of the projection (generalized forces): with a bending test weight e the bending
+        columns of the point and tip shape maps carry e(x_k), the frame-inertia integrals int e phi, and the
+        foreshortening's virtual work S_e (non-symmetric) with its symmetric part S_A (the geometric stiffness
+        whose modes get the structural damping); without one, the kinematic (trial) maps themselves."""
+        wt, tb, n, npt, L = self.test_weight, self._tb, self.n_modes, self.n_points, self.length_m
+        if wt is None:
+            self._psi_points_test, self._psi_tip_test = self._psi_points, self._psi_tip
+            self._psi_flat_t_test = self._psi_flat_t
+            self._frame_int_test, self._frame_xint_test = self._frame_int, self._frame_xint
+            self._sp_rows_test, self._sp_flat_test, self._s_l_test = self._sp_rows, self._sp_flat, self._s_l
+            self._spa_flat, self._a_l = None, None
+            return
+        e = wt.value(xi)
+        ps = self._psi_points.copy()
+        ps[:, 1:, self._ib] *= e[:, None, None]
+        self._psi_points_test, self._psi_tip_test = ps, ps[-1].copy()
+        self._psi_flat_t_test = np.ascontiguousarray(ps.reshape(-1, self.nq).T)
+        fi, fx = self._frame_int.copy(), self._frame_xint.copy()
+        for r, sl in ((1, self._iv), (2, self._iw)):
+            fi[r, sl], fx[r, sl] = L * tb.bend_int, L * L * tb.bend_xint
+        self._frame_int_test, self._frame_xint_test = fi, fx
+        s_e, s_a = shapes.weighted_cumulative_products(xi, n, wt)
+        self._sp_rows_test = np.ascontiguousarray(s_e.reshape(npt * n, n))
+        self._sp_flat_test, self._s_l_test = s_e.reshape(npt, n * n), tb.s_tip.copy()
+        self._spa_flat, self._a_l = s_a.reshape(npt, n * n), tb.a_tip.copy()
 
     def _init_loads(self, si):
         """The load map: _load_map @ [f_c (P,3) flattened, f_J,c, alpha, beta] =
@@ -505,24 +574,36 @@ class ModalBeamCable(CableModel):
         n, nq, L, m = self.n_modes, self.nq, self.length_m, self.mpl_kgpm
         n3 = 3 * self.n_points
         self._i_g = slice(2 * nq + 3, 2 * nq + 3 + (n * n if self.second_order else 0))   # rows of G
-        lm = np.zeros((self._i_g.stop + nq, n3 + 9))
+        # rows of G_A, the symmetric part of a weighted G (the stiffness of the damped modes), then M^-1 Q
+        weighted = self.second_order and self.test_weight is not None
+        self._i_ga = slice(self._i_g.stop, self._i_g.stop + (n * n if weighted else 0))
+        self._i_minv = self._i_ga.stop
+        lm = np.zeros((self._i_minv + nq, n3 + 9))
         for r0 in (0, nq):
-            lm[r0:r0 + nq, :n3] = self._psi_flat_t
-            lm[r0:r0 + nq, n3 + 3:n3 + 6] = -m * self._frame_int.T
-            lm[r0:r0 + nq, n3 + 6:] = -m * self._frame_xint.T
-        lm[:nq, n3:n3 + 3] = self._psi_tip.T
+            lm[r0:r0 + nq, :n3] = self._psi_flat_t_test
+            lm[r0:r0 + nq, n3 + 3:n3 + 6] = -m * self._frame_int_test.T
+            lm[r0:r0 + nq, n3 + 6:] = -m * self._frame_xint_test.T
+        lm[:nq, n3:n3 + 3] = self._psi_tip_test.T
         for a in range(3):
             lm[2 * nq + a, a:n3:3] = 1.0
             lm[2 * nq + a, n3 + 3 + a] = -m * L
         if self.second_order:
-            lm[self._i_g, 0:n3:3] = self._sp_flat.T / L
-            lm[self._i_g, n3] = self._s_l.ravel() / L
-            lm[self._i_g, n3 + 3] = -m * si.s_int.ravel()
-            lm[self._i_g, n3 + 6] = -m * L * si.s_xint.ravel()
-        lm[self._i_g.stop:] = self._minv @ lm[:nq]
+            tb = self._tb
+            lm[self._i_g, 0:n3:3] = self._sp_flat_test.T / L
+            lm[self._i_g, n3] = self._s_l_test.ravel() / L
+            lm[self._i_g, n3 + 3] = -m * tb.s_int.ravel()
+            lm[self._i_g, n3 + 6] = -m * L * tb.s_xint.ravel()
+        if weighted:
+            lm[self._i_ga, 0:n3:3] = self._spa_flat.T / L
+            lm[self._i_ga, n3] = self._a_l.ravel() / L
+            lm[self._i_ga, n3 + 3] = -m * self._tb.a_int.ravel()
+            lm[self._i_ga, n3 + 6] = -m * L * self._tb.a_xint.ravel()
+        lm[self._i_minv:] = self._minv @ lm[:nq]
         self._load_map = lm
         self._jac_work = np.zeros((self.n_points, 3, nq + 1))                   # [P_k | alpha] per point
         self._jac_work[:, :, :nq] = self._psi_points
+        # the test side of the drag Jacobian (P_k with the test weight; its x rows follow S_e)
+        self._jac_test = self._psi_points_test.copy() if self.test_weight is not None else None
         p = self.params
         dl = 0.5 * p.diameter_m * self.point_weights_m
         self._drag_k_n, self._drag_k_t = dl * p.cd_normal, dl * (p.cd_tangential * math.pi)
@@ -539,10 +620,10 @@ class ModalBeamCable(CableModel):
             d_const[self._iw, self._iw] = 0.0
         self._damping_const = d_const
         self._minv_kd_el = self._minv @ np.hstack((self.stiffness_matrix, d_const))
-        pt = self._psi_tip
-        kd_joint = np.hstack((self.stiffness_matrix + k * pt.T @ pt, self.damping_matrix + c * pt.T @ pt))
+        pt, pt_t = self._psi_tip, self._psi_tip_test
+        kd_joint = np.hstack((self.stiffness_matrix + k * pt_t.T @ pt, self.damping_matrix + c * pt_t.T @ pt))
         # c Psi_L^T skew(w) Psi_L = sum_i w_i (c Psi_L^T skew(e_i) Psi_L): rows i, flattened (nq, nq)
-        self._ptw_c = np.array([(c * pt.T @ _skew(e) @ pt).ravel() for e in _EYE3])
+        self._ptw_c = np.array([(c * pt_t.T @ _skew(e) @ pt).ravel() for e in _EYE3])
         self._a_top = np.hstack((np.zeros((nq, nq)), np.eye(nq)))               # upper half of A: q' = q'
         self._nminv = -self._minv
         self._a_joint = np.vstack((self._a_top, self._nminv @ kd_joint))          # [[0, I], -M^-1 [K_t, D_t]]
@@ -739,8 +820,10 @@ class ModalBeamCable(CableModel):
                   v_c=v_c, f_net_c=out[2 * nq:2 * nq + 3], rho=rho, rho_l=rho_l,
                   fs_l=0.0 if fs is None else float(fs[-1]), f_jc=f_jc, rho_ext=kin.rho_ext,
                   f_ext=lw[:n3 + 3].reshape(-1, 3))
+        if self._i_ga.stop > self._i_ga.start:
+            ev['G_A'] = out[self._i_ga].reshape(self.n_modes, self.n_modes)
         if accel:
-            self._accelerations(y, out[self._i_g.stop:], G, ev)
+            self._accelerations(y, out[self._i_minv:], G, ev, ev.get('G_A'))
         if jacobian:
             ev['Jm'], ev['ja'] = self._drag_velocity_jacobian(y, fr, jc)
         return ev
@@ -756,13 +839,13 @@ class ModalBeamCable(CableModel):
         gaps = (fr.rv_cd - fr.rv_o) - tip @ fr.c
         return self._kc_joint @ gaps, gaps[0], gaps[1]      # k (r_CD - r_tip) + c (v_CD - v_tip)
 
-    def _accelerations(self, y, minv_q, G, ev):
+    def _accelerations(self, y, minv_q, G, ev, g_sym=None):
         """ev['qdd'] = M^-1 (Q - K q - D q' - G q) from M^-1 Q (``minv_q``); second order with the bending damping
         on the actual modes, ev['D_b'] = D_b(G)."""
         qdd = minv_q - self._minv_kd_el @ y
         if G is not None:
             nq = self.nq
-            d_b = self.bending_damping_matrix(G)
+            d_b = self.bending_damping_matrix(G if g_sym is None else g_sym)
             gq = y[self._ib].reshape(2, -1) @ G.T + y[nq:][self._ib].reshape(2, -1) @ d_b.T
             qdd -= self._minv[:, self._ib] @ gq.ravel()
             ev['D_b'] = d_b
@@ -773,13 +856,18 @@ class ModalBeamCable(CableModel):
         frame velocity along a_o (J: the per-point drag Jacobians jc; P_k = d rho_k'/d q', the second order's x rows
         with the foreshortening rate's -S(x_k) b / L)."""
         nq, n3 = self.nq, 3 * self.n_points
-        work = self._jac_work
+        work, test = self._jac_work, self._jac_test
         work[:, :, nq] = fr.alpha
         if self.second_order:
             n = self.n_modes
-            sq = (self._sp_rows @ y[self._ib].reshape(2, n).T).reshape(-1, n, 2)
+            qb_t = y[self._ib].reshape(2, n).T
+            sq = (self._sp_rows @ qb_t).reshape(-1, n, 2)
             work[:, 0, self._ib] = sq.transpose(0, 2, 1).reshape(-1, 2 * n) / (-self.length_m)
-        jx = work[:, :, :nq].reshape(n3, nq).T @ (jc @ work).reshape(n3, nq + 1)   # [P^T J P | P^T J alpha]
+            if test is not None:    # the x rows of the test side: -S_e(x_k) b / L (the weighted virtual work)
+                sq = (self._sp_rows_test @ qb_t).reshape(-1, n, 2)
+                test[:, 0, self._ib] = sq.transpose(0, 2, 1).reshape(-1, 2 * n) / (-self.length_m)
+        left = work[:, :, :nq] if test is None else test
+        jx = left.reshape(n3, nq).T @ (jc @ work).reshape(n3, nq + 1)   # [P_t^T J P | P_t^T J alpha]
         return jx[:, :nq], jx[:, nq]
 
     def _end_forces(self, y, fr, ev, moment=True):
@@ -853,6 +941,11 @@ class ModalBeamCable(CableModel):
                 q, dev = self.static_equilibrium(ends, env), None
             else:
                 q, dev = self._towed_equilibrium(ends, env, load)
+                if self.second_order and self.n_modes >= 2:
+                    # the weighted residual adapted to this towed state (module docstring "Towed stability"),
+                    # then the equilibrium in it (the same trial functions: q is the Newton start)
+                    self._build(self._towed_test_weight(q, ends, env, load(*_motion_of(dev))))
+                    q, dev = self._towed_equilibrium(ends, env, load, q0=q)
         except StateError as e:
             raise ConfigError(self._equilibrium_refusal(f'no static equilibrium ({e})')) from None
         self._check_small_deflection(q)
@@ -937,11 +1030,11 @@ class ModalBeamCable(CableModel):
         a = fr.a_o + _cross(w, _cross(w, rho_cd)) @ fr.c
         return r, v, a
 
-    def _towed_equilibrium(self, ends, env, load):
+    def _towed_equilibrium(self, ends, env, load, q0=None):
         """(q, DeviceEnd): the force-controlled static equilibrium under the CD's load, iterated with the CD
         position the load depends on (``DEVICE_LOAD_TOL_N``)."""
         fr = self._frame(ends)
-        q = np.zeros(self.nq)
+        q = np.zeros(self.nq) if q0 is None else np.asarray(q0, dtype=float)
         motion = self._tip_motion(q, fr, np.zeros(3))
         f_dev = self._checked_load(load, motion)
         for _ in range(DEVICE_LOAD_MAX_PASSES):
@@ -956,6 +1049,48 @@ class ModalBeamCable(CableModel):
                 return q, DeviceEnd(*motion)
         raise StateError(f'the CD load did not settle in {DEVICE_LOAD_MAX_PASSES} passes '
                          f'(last change {float(np.max(np.abs(f_new - f_dev))):.3g} N)')
+
+    def _towed_test_weight(self, q, ends, env, tip_force_ecef_N) -> Optional[shapes.ResidualWeight]:
+        """The bending test weight that makes the towed lateral operator self-adjoint at the static state q: the
+        lateral load's change with the cable's own slope, p_w' = d p_lat / d w' (drag on the deformed tangent, per
+        metre, at the points), makes (N w')' + p_w' w' non-self-adjoint; with e(x) = exp(int_0^x p_w' / N ds) it is
+        e^-1 (e N w')', so the residual weighted by e phi_i has the symmetric stiffness int e N phi_i' phi_j'
+        (no spurious flutter of a truncated basis). h = p_w' / N from the plane with the larger int |h| (in-plane
+        for a towed cable; the other plane's is about half of it), fitted by a polynomial of degree
+        ``WEIGHT_POLY_DEGREE`` in xi. None (Galerkin) without a slope-dependent load (vacuum, still air) or where
+        the cable is not in tension."""
+        y = np.concatenate((q, np.zeros(self.nq)))
+        fr = self._frame(ends)
+        kin = self._point_kinematics(y)
+        ea = self._env(env, fr.r_o + kin.rho @ fr.c)
+        ev = self._evaluate(y, fr, ea, tip_force_ecef_N=tip_force_ecef_N, accel=False, kin=kin)
+        axial = self.axial_force_at_points(ev, fr)
+        if not (np.all(np.isfinite(axial)) and float(axial.min()) > 0.0):
+            return None
+        _, wind_c, _, k_n, k_t = self._env_cable(ea, fr.c)
+        v_rel = ev['v_c'] - wind_c
+        best, best_norm = None, 0.0
+        for a in (1, 2):
+            d = np.zeros(3)
+            d[a] = WEIGHT_SLOPE_STEP
+            fp, _ = _drag_cable(v_rel, _unit_tangents(kin.tan + d), k_n, k_t, False)
+            fm, _ = _drag_cable(v_rel, _unit_tangents(kin.tan - d), k_n, k_t, False)
+            h = (fp[:, a] - fm[:, a]) / (2.0 * WEIGHT_SLOPE_STEP) / self.point_weights_m / axial * self.length_m
+            norm = float(np.abs(h).max())
+            if norm > best_norm:
+                best, best_norm = h, norm
+        if best is None or best_norm < WEIGHT_MIN_H:
+            return None
+        coef = WEIGHT_EXPONENT * np.polynomial.polynomial.polyfit(self.point_xi, best,
+                                                                  min(WEIGHT_POLY_DEGREE, self.n_points - 1))
+        if _weight_range(coef) > WEIGHT_MAX_H:
+            return None
+        return shapes.ResidualWeight(coef)
+
+    def restore_options(self) -> dict:
+        """Constructor options beyond the configured ones that ``initialize`` chose and a rebuilt model
+        (``make_cable`` + ``set_state``) needs to continue identically: the towed test weight."""
+        return {} if self.test_weight is None else {'test_weight': self.test_weight.coefficients}
 
     @staticmethod
     def _checked_load(load, motion):
@@ -1008,8 +1143,9 @@ class ModalBeamCable(CableModel):
 
     # ------------------------------------------------------------------ towed stability of the truncated basis
     def towed_modes(self, ends: CableEnds, device: DeviceEnd, env, device_load: Union[DeviceLoad, np.ndarray],
-                    device_mass_kg: float) -> np.ndarray:
-        """Eigenvalues [1/s] of the continuous model (``derivative``) with the CD as a point mass
+                    device_mass_kg: float, vectors: bool = False):
+        """Eigenvalues [1/s] (with ``vectors``: and the eigenvectors, columns over [q, q', r_CD, v_CD]) of the
+        continuous model (``derivative``) with the CD as a point mass
         ``device_mass_kg`` under its own forces (``device_load`` at zero acceleration, see ``initialize``),
         linearized (central differences) about the current state and the CD state ``device`` in the frame that
         translates with the attachment (the AC as in ``ends``; its slow body rate is ignored in the CD's
@@ -1039,7 +1175,7 @@ class ModalBeamCable(CableModel):
                 a[:, j] = (rhs(z0 + e, j >= nq2) - rhs(z0 - e, j >= nq2)) / (2.0 * h)
         finally:
             self._y = y_saved
-        return np.linalg.eigvals(a)
+        return np.linalg.eig(a) if vectors else np.linalg.eigvals(a)
 
     def _check_towed_stability(self, ends, dev, env, load, device_mass_kg):
         lam = self.towed_modes(ends, dev, env, load, device_mass_kg)
@@ -1096,30 +1232,37 @@ class ModalBeamCable(CableModel):
         bq0 = ev['Q_dist'] - jm @ y0[nq:]
         if self.second_order:
             q0 = y0[:nq]
-            pt = self._psi_tip.copy()
+            pt = self._psi_tip.copy()                  # the tip's kinematics (trial side)
+            pt_t = self._psi_tip_test.copy()           # its virtual displacement (test side; pt without a weight)
             kt = self.stiffness_matrix.copy()
             dmat = self._damping_const.copy()
             c_l = np.array([L, 0.0, 0.0])
-            gj = ev['f_jc'][0] * self._s_l / L
+            gj = ev['f_jc'][0] * self._s_l_test / L
             g_all, d_b = ev['G'], ev['D_b']
+            # weighted: the symmetric part G_A in A, the rest (which balances the drag's dependence on the tangent,
+            # frozen with the drag over the step) in b
+            g_a = ev.get('G_A', g_all)
             for sl in (self._iv, self._iw):
                 pt[0, sl] = -self._s_l @ q0[sl] / L
-                kt[sl, sl] += g_all
+                pt_t[0, sl] = -self._s_l_test @ q0[sl] / L
+                kt[sl, sl] += g_a
                 dmat[sl, sl] += d_b
                 bq0[sl] += gj @ q0[sl]
+                if g_a is not g_all:
+                    bq0[sl] -= (g_all - g_a) @ q0[sl]
             c_l[0] += ev['fs_l']
-            kt += k * pt.T @ pt + c * pt.T @ _skew(fr.w) @ pt
+            kt += k * pt_t.T @ pt + c * pt_t.T @ _skew(fr.w) @ pt
             a = np.empty((2 * nq, 2 * nq))
             a[:nq] = self._a_top
-            np.matmul(self._nminv, np.hstack((kt, dmat + c * pt.T @ pt - jm)), out=a[nq:])
-            return a, pt, bq0, c_l, ev
+            np.matmul(self._nminv, np.hstack((kt, dmat + c * pt_t.T @ pt - jm)), out=a[nq:])
+            return a, pt_t, bq0, c_l, ev
         # first order (constant tip shapes): A = A_joint (the joint's part precomputed) + the drag damping
         # M^-1 Jm + the joint damping's rotation term -M^-1 c pt^T skew(w) pt
         a = self._a_joint.copy()
         a[nq:, nq:] += self._minv @ jm
         if fr.rotating:
             a[nq:, :nq] += self._nminv @ (fr.w @ self._ptw_c).reshape(nq, nq)
-        return a, self._psi_tip.copy(), bq0, np.array([L, 0.0, 0.0]), ev
+        return a, self._psi_tip_test.copy(), bq0, np.array([L, 0.0, 0.0]), ev
     @staticmethod
     def rk4_substeps(a: np.ndarray, dt: float) -> int:
         """Smallest n with h = dt/n: h |lambda|max <= RK4_IMAG_LIMIT and |R(lambda h)| <= 1 for all eigenvalues."""

@@ -150,3 +150,60 @@ class ShapeIntegrals:
         self.s_int = np.einsum('q,qij->ij', w, s)
         self.s_xint = np.einsum('q,qij->ij', w * x, s)
         self.s_rod = np.einsum('q,qk,qij->kij', w, p0, s)
+
+
+class ResidualWeight:
+    """A positive test-function weight e(xi) = exp(H(xi)), H(0) = 0, for the weighted-residual (Petrov-Galerkin)
+    projection of the bending equations (modal_beam: test functions e phi_i, trial functions phi_j). H is the
+    polynomial antiderivative of ``h_coef`` (coefficients of h(xi) = H'(xi) in xi, lowest first)."""
+
+    def __init__(self, h_coef):
+        self.coefficients = tuple(float(c) for c in np.asarray(h_coef, dtype=float).reshape(-1))
+        self.h = np.polynomial.Polynomial(self.coefficients)
+        self.big_h = self.h.integ(lbnd=0.0)
+
+    def value(self, xi) -> np.ndarray:
+        return np.exp(self.big_h(np.asarray(xi, dtype=float)))
+
+    def derivative(self, xi) -> np.ndarray:
+        x = np.asarray(xi, dtype=float)
+        return self.h(x) * np.exp(self.big_h(x))
+
+
+def weighted_cumulative_products(xi_points, n: int, weight: ResidualWeight, n_gauss: int = N_GAUSS) -> tuple:
+    """(S_e, S_A) at the given points, each (len(xi), n, n): S_e(xi)_ij = int_0^xi (e phi_i)' phi_j' ds and its
+    symmetric part S_A(xi)_ij = int_0^xi e phi_i' phi_j' ds (xi-derivatives): the weighted foreshortening virtual
+    work (``cumulative_slope_products`` for e = 1)."""
+    xp = np.atleast_1d(np.asarray(xi_points, dtype=float))
+    g, w = gauss_unit(n_gauss)
+    nodes = (xp[:, None] * g[None, :]).reshape(-1)
+    p0 = bending_shapes(nodes, n, 0).reshape(xp.size, g.size, n)
+    p1 = bending_shapes(nodes, n, 1).reshape(xp.size, g.size, n)
+    e = weight.value(nodes).reshape(xp.size, g.size)
+    de = weight.derivative(nodes).reshape(xp.size, g.size)
+    s_a = np.einsum('pg,pgi,pgj->pij', w[None, :] * e, p1, p1) * xp[:, None, None]
+    s_b = np.einsum('pg,pgi,pgj->pij', w[None, :] * de, p0, p1) * xp[:, None, None]
+    return s_a + s_b, s_a
+
+
+class WeightedBendingIntegrals:
+    """The bending integrals of the weighted-residual projection (test functions e phi_i, ``ResidualWeight`` e):
+      bend_mass = int e phi phi^T, bend_stiff = int e phi'' phi''^T, bend_int = int e phi, bend_xint = int xi e phi,
+      s_tip, s_int, s_xint: S_e(1), int S_e, int xi S_e; the same of the symmetric part S_A: a_tip, a_int, a_xint
+    (xi in [0, 1]; ``weighted_cumulative_products``). For e = 1 these are ShapeIntegrals' bend_* and s_*."""
+
+    def __init__(self, n: int, weight: ResidualWeight, n_gauss: int = N_GAUSS):
+        n = _check_n(n)
+        self.n = n
+        x, w = gauss_unit(n_gauss)
+        b0, b2 = bending_shapes(x, n, 0), bending_shapes(x, n, 2)
+        e = weight.value(x)
+        we = w * e
+        self.bend_mass = np.einsum('q,qi,qj->ij', we, b0, b0)
+        self.bend_stiff = np.einsum('q,qi,qj->ij', we, b2, b2)
+        self.bend_int, self.bend_xint = we @ b0, (we * x) @ b0
+        s_e, s_a = weighted_cumulative_products(np.append(x, 1.0), n, weight, n_gauss)
+        self.s_tip, self.a_tip = s_e[-1].copy(), s_a[-1].copy()
+        self.s_int, self.a_int = np.einsum('q,qij->ij', w, s_e[:-1]), np.einsum('q,qij->ij', w, s_a[:-1])
+        self.s_xint = np.einsum('q,qij->ij', w * x, s_e[:-1])
+        self.a_xint = np.einsum('q,qij->ij', w * x, s_a[:-1])
