@@ -115,15 +115,27 @@ def test_weightless_towed_convergence_is_monotone_from_one_to_four_modes():
     assert errs[0] > errs[1] > errs[2]
 
 
-# Heavy cable at study 1's condition: CD position vs the statics, measured 1.9 m (n = 1) and 0.06 m (n = 4).
-HEAVY_CD_TOL_M = {1: 2.8, 4: 0.1}
+# Heavy cable at study 1's condition: CD position vs the statics, measured 1.89 m (n = 1, Galerkin), 0.66 / 0.39 /
+# 0.17 m (n = 2 / 3 / 4, the towed weighted residual; 0.044 m at n = 6, 0.008 m at 8). Bounds 1.5x measured. (The
+# plain Galerkin projection gave 0.06 m at n = 4 but flutters there: test_study1s_towed_condition_is_stable_...)
+HEAVY_CD_TOL_M = {1: 2.8, 2: 1.0, 3: 0.6, 4: 0.26}
 
 
-@pytest.mark.parametrize('n', [1, 4])
-def test_heavy_towed_equilibrium_matches_the_statics(n):
+def _heavy_cd_error(n):
     mb, dev, ends, env, eq, load = _towed(CableParams(), STUDY1_DRAG_N, STUDY1_NET_WEIGHT_N, G0, n)
     rel = to_ned(dev.r_ecef_m - cable_frame(mb.params, ends.aircraft)[0])
-    assert math.hypot(-rel[0] - eq.device_behind_m, rel[2] - eq.device_below_m) < HEAVY_CD_TOL_M[n]
+    return math.hypot(-rel[0] - eq.device_behind_m, rel[2] - eq.device_below_m), mb, ends, env
+
+
+def test_heavy_towed_equilibrium_converges_monotonically_from_one_to_four_modes():
+    errs = [_heavy_cd_error(n)[0] for n in (1, 2, 3, 4)]
+    assert errs[0] > errs[1] > errs[2] > errs[3]
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 4])
+def test_heavy_towed_equilibrium_matches_the_statics(n):
+    err, mb, ends, env = _heavy_cd_error(n)
+    assert err < HEAVY_CD_TOL_M[n]
     out = mb.outputs(ends, env)
     # the equilibrium is at rest: no dissipation but the drag's, which is the towing power of the frame's motion
     assert out.damping_dissipation_W < 1e-6
@@ -131,15 +143,42 @@ def test_heavy_towed_equilibrium_matches_the_statics(n):
 
 
 # ---------------------------------------------------------------- towed modes: the truncated basis
-def test_one_mode_is_stable_and_two_modes_are_refused_at_study1s_condition():
-    """Study 1's towed condition (flat Earth): one mode per type is stable; two modes give the highest in-plane
-    mode a spurious flutter (measured: 0.64 rad/s growing at 0.08 1/s), which initialize refuses with the CD mass."""
+# Slowest decay of the linearized towed modes at study 1's condition (flat Earth, the 135 kg CD as a point mass
+# under its load), measured: -0.033 1/s (n = 1), -0.050 / -0.046 / -0.045 1/s (n = 2 / 3 / 4, weighted residual);
+# the plain Galerkin projection of n = 2-4 grows at +0.09..+0.14 1/s. Bound: under half the slowest measured decay.
+STUDY1_DECAY_MIN_PER_S = 0.015
+GALERKIN_FLUTTER_MIN_PER_S = 0.05
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 4])
+def test_study1s_towed_condition_is_stable_with_one_to_four_modes(n):
+    """Study 1's towed condition: every n_modes 1-4 is stable (structural + aerodynamic damping), and initialize
+    with the CD's mass (the scenario builder's call) accepts it. For n >= 2 that is the towed weighted residual:
+    the same state in the plain Galerkin projection (test = trial functions) flutters."""
+    mb, dev, ends, env, _, load = _towed(CableParams(), STUDY1_DRAG_N, STUDY1_NET_WEIGHT_N, G0, n)
+    assert (mb.test_weight is None) == (n == 1)
+    assert np.max(mb.towed_modes(ends, dev, env, load, M_CD_KG).real) < -STUDY1_DECAY_MIN_PER_S
+    fresh = ModalBeamCable(mb.params, n_modes=n, order='second')
+    assert fresh.initialize(ends, env, mode='equilibrium', device_load=load, device_mass_kg=M_CD_KG) is not None
+    if n >= 2:
+        galerkin = ModalBeamCable(mb.params, n_modes=n, order='second')
+        galerkin.set_state(mb.get_state())
+        assert np.max(galerkin.towed_modes(ends, dev, env, load, M_CD_KG).real) > GALERKIN_FLUTTER_MIN_PER_S
+        # the weight travels with the model: rebuilt from its options it evaluates the same state identically
+        rebuilt = ModalBeamCable(mb.params, n_modes=n, order='second', **mb.restore_options())
+        rebuilt.set_state(mb.get_state())
+        np.testing.assert_array_equal(rebuilt.derivative(0.0, mb.get_state(), ends, env)[0],
+                                      mb.derivative(0.0, mb.get_state(), ends, env)[0])
+
+
+def test_a_growing_towed_mode_is_refused_with_the_reason(monkeypatch):
+    """What the stability check still refuses (a basis whose towed modes grow), shown with the weight switched off
+    (the Galerkin projection, which flutters at study 1's condition with 2 modes)."""
+    from iac_core.cable import modal_beam
     mb, dev, ends, env, _, load = _towed(CableParams(), STUDY1_DRAG_N, STUDY1_NET_WEIGHT_N, G0, 1)
-    lam = mb.towed_modes(ends, dev, env, load, M_CD_KG)
-    assert np.max(lam.real) < 0.0
-    p = mb.params
-    mb2 = ModalBeamCable(p, n_modes=2, order='second')
-    with pytest.raises(ConfigError, match='spurious flutter'):
+    monkeypatch.setattr(modal_beam, 'WEIGHT_EXPONENT', 0.0)
+    mb2 = ModalBeamCable(mb.params, n_modes=2, order='second')
+    with pytest.raises(ConfigError, match='grows at .* 1/s.*n_modes 1 or the lumped_mass cable'):
         mb2.initialize(ends, env, mode='equilibrium', device_load=load, device_mass_kg=M_CD_KG)
     assert mb2.initialize(ends, env, mode='equilibrium', device_load=load) is not None   # without the CD mass
 
@@ -189,6 +228,41 @@ def _string_modes(c_npm, d_nspm2, n_basis=None, nodes=300):
     return np.linalg.eigvals(a)
 
 
+def _string_modes_weighted(c_npm, d_nspm2, n_basis, alpha):
+    """The towed string of ``_string_modes`` projected with test functions e^alpha phi_i, e = exp(-int c/N)
+    (N linear: e = (N(x)/N(0))^(c/b), b = -dN/dx): e (N w')' - e c w' = (e N w')' for alpha = 1, so the weighted
+    stiffness int e^alpha (N phi_i' phi_j' + (1 - alpha) c phi_i phi_j') is symmetric there (the CD mass and the
+    boundary term carry e(L)^alpha)."""
+    L, m, ei, mcd, n = 300.0, MU, 753.0, M_CD_KG, n_basis
+    n0, n1 = 5700.0, 2955.0
+    b = (n0 - n1) / L
+    xg, wg = shapes.gauss_unit(400)
+    x, w = xg * L, wg * L
+    nx = n0 - b * x
+    e = (nx / n0) ** (alpha * c_npm / b)
+    de = -alpha * c_npm / nx * e
+    p0, p1 = shapes.bending_shapes(xg, n), shapes.bending_shapes(xg, n, 1) / L
+    p2 = shapes.bending_shapes(xg, n, 2) / L**2
+    tip = shapes.bending_shapes([1.0], n)[0]
+    mm = m * np.einsum('g,gi,gj', w * e, p0, p0) + mcd * (n1 / n0) ** (alpha * c_npm / b) * np.outer(tip, tip)
+    kk = (np.einsum('g,gi,gj', w * e * nx, p1, p1) + np.einsum('g,gi,gj', w * de * nx, p0, p1)
+          + ei * np.einsum('g,gi,gj', w * e, p2, p2) + c_npm * np.einsum('g,gi,gj', w * e, p0, p1))
+    dd = d_nspm2 * np.einsum('g,gi,gj', w * e, p0, p0)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(mm, kk), -np.linalg.solve(mm, dd)]])
+    return np.linalg.eigvals(a)
+
+
+def _lowest(lam):
+    up = lam[lam.imag > 1e-9]
+    return abs(up[np.argmin(np.abs(up))])
+
+
+# The scalar string with the weighted residual (measured, lowest frequency vs the finite differences' 0.689 rad/s):
+# alpha = 1: 0.767 / 0.743 / 0.713 / 0.708 / 0.693 rad/s for n = 1 / 2 / 3 / 4 / 8 (Ritz-like, from above),
+# every n stable; alpha = 1/2 (the model's WEIGHT_EXPONENT): stable, first mode within 4 %.
+SCALAR_WEIGHTED_FREQ_TOL = 0.12
+
+
 def test_the_flutter_is_the_truncation_not_the_cable():
     """The mechanism behind the refusal, in the scalar lateral string equation of study 1's towed cable
     (c = dF_n/dtheta = 2 q d Cd_n sin(theta) cos(theta) = 103 N/m at theta = 15 deg, d = c / (V cos theta)):
@@ -204,6 +278,92 @@ def test_the_flutter_is_the_truncation_not_the_cable():
     for n in (2, 3, 4):
         assert np.max(_string_modes(c, d, n).real) > 0.05
         assert np.max(_string_modes(0.0, d, n).real) < 0.0
+    # the fix: the weighted residual is stable for every basis size, and it converges (from above for alpha = 1)
+    f_fd = abs(first)
+    errs = []
+    for n in (1, 2, 3, 4, 8):
+        for alpha in (0.5, 1.0):
+            lam = _string_modes_weighted(c, d, n, alpha)
+            assert np.max(lam.real) < 0.0
+            assert abs(_lowest(lam) / f_fd - 1.0) < SCALAR_WEIGHTED_FREQ_TOL
+        errs.append(_lowest(_string_modes_weighted(c, d, n, 1.0)) / f_fd - 1.0)
+    assert all(e1 > e2 > 0.0 for e1, e2 in zip(errs, errs[1:]))
+
+
+def _string_on_the_statics(eq, params, plane, nodes=400):
+    """Lateral modes (eigenvalues, ascending |lambda|, upper half plane) of the towed string on the statics' shape
+    (``towed_equilibrium``: its tension T(s) and inclination theta(s)), finite differences on ``nodes`` segments:
+    m w_tt + d w_t = (T w')' - c w', the 135 kg CD at s = L (M w_tt = -T w'). The drag's slope and velocity
+    derivatives of F_n = k_n |v_n| v_n (k_n = rho d Cd_n / 2, v_n = V sin theta): in the plane of the flow
+    c = 2 k_n V^2 sin cos, d = 2 k_n V sin theta; across it (the normal velocity turns, its magnitude does not
+    change) half of both."""
+    h = params.length_m / nodes
+    x = np.arange(nodes + 1) * h
+    ang = np.arctan2(np.gradient(eq.z_below_m), np.gradient(eq.x_behind_m))
+    k_n = 0.5 * RHO * params.diameter_m * params.cd_normal
+    f = 2.0 if plane == 'xz' else 1.0
+
+    def theta(s):
+        return np.interp(s, eq.s_m, ang)
+
+    def tension(s):
+        return np.interp(s, eq.s_m, eq.tension_N)
+    c = f * k_n * V**2 * np.sin(theta(x)) * np.cos(theta(x))
+    d = f * k_n * V * np.sin(theta(x))
+    k = np.zeros((nodes, nodes))
+    mass, damp = np.full(nodes, MU * h), d[1:] * h
+    for i in range(1, nodes + 1):
+        j = i - 1
+        tm = tension(x[i] - h / 2)
+        k[j, j] += tm / h
+        if j > 0:
+            k[j, j - 1] -= tm / h + c[i] / 2
+        if i < nodes:
+            tp = tension(x[i] + h / 2)
+            k[j, j] += tp / h
+            k[j, j + 1] -= tp / h - c[i] / 2
+        else:
+            k[j, j] += c[i] / 2
+            mass[j], damp[j] = MU * h / 2 + M_CD_KG, d[i] * h / 2
+    mi = 1.0 / mass
+    a = np.block([[np.zeros((nodes, nodes)), np.eye(nodes)], [-k * mi[:, None], -np.diag(damp * mi)]])
+    lam = np.linalg.eigvals(a)
+    lam = lam[lam.imag > 1e-9]
+    return lam[np.argsort(np.abs(lam))]
+
+
+def _model_planes(mb, lam, vec):
+    """The model's towed modes below 3 rad/s split by plane (the larger share of the bending coordinates b: xy,
+    c: xz), |lambda| ascending."""
+    n, out = mb.n_modes, {'xy': [], 'xz': []}
+    for k in np.flatnonzero((lam.imag > 1e-6) & (np.abs(lam) < 3.0)):
+        v = vec[:, k]
+        out['xy' if np.linalg.norm(v[n:2 * n]) > np.linalg.norm(v[2 * n:3 * n]) else 'xz'].append(abs(lam[k]))
+    return {p: np.sort(f) for p, f in out.items()}
+
+
+# The towed cable's lowest lateral frequencies at study 1's condition vs the string on the statics (finite
+# differences, 400 segments: xz 0.680 / 0.888 rad/s, xy 0.439 / 0.728 rad/s; 800 segments: the same 3 digits).
+# Measured relative errors of the model, mode 1 (xz, xy): n = 1 -27 %, -12.5 % (one Galerkin shape); n = 2 +3.4 %,
+# -2.0 %; n = 3 -3.1 %, -3.9 %; n = 4 -1.2 %, -4.3 % (n = 6: -2.4 %, -4.8 %: the model converges to within ~5 % of the
+# string, which has no axial coupling, no joint and a dead CD); mode 2: n = 2 -6.0 %, +7.0 %; n = 3 +5.4 %, +4.3 %;
+# n = 4 -2.6 %, +0.5 %. Bounds: mode 1 6 % (n >= 2), mode 2 per n ~1.3x measured (shrinking with n).
+TOWED_FREQ1_TOL = 0.06
+TOWED_FREQ2_TOL = {2: 0.09, 3: 0.075, 4: 0.04}
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 4])
+def test_towed_lateral_frequencies_converge_to_the_string_solution(n):
+    mb, dev, ends, env, eq, load = _towed(CableParams(), STUDY1_DRAG_N, STUDY1_NET_WEIGHT_N, G0, n)
+    planes = _model_planes(mb, *mb.towed_modes(ends, dev, env, load, M_CD_KG, vectors=True))
+    for plane in ('xz', 'xy'):
+        fd = np.abs(_string_on_the_statics(eq, mb.params, plane)[:2])
+        err = planes[plane][:2] / fd[:planes[plane][:2].size] - 1.0
+        if n == 1:
+            assert abs(err[0]) > 2.0 * TOWED_FREQ1_TOL         # the one-shape Galerkin error the weighting removes
+            continue
+        assert abs(err[0]) < TOWED_FREQ1_TOL
+        assert abs(err[1]) < TOWED_FREQ2_TOL[n]
 
 
 # ---------------------------------------------------------------- hanging: stretch and the pendulum frequencies
@@ -387,16 +547,20 @@ def test_option_ranges_and_initialize_inputs():
 # drifts by 0.0135 deg in these 5 s (its trim holds at t = 0 only), which turns the towed equilibrium by L x that
 # angle (0.07 m) -- and no step changes a tension by more than 3.1 N. Before (the CD on the statics chord, the
 # beam in a displacement-controlled equilibrium): 1346 N / 894 N, 2.70 m, steps of 190-229 N.
+# With 2 / 3 / 4 modes (the towed weighted residual; before: refused, the Galerkin projection flutters):
+# |T - T0| <= 13.4 / 13.6 / 13.9 N (AC), 11.1 / 10.9 / 10.7 N (CD), xz 0.066 / 0.073 / 0.072 m, xy <= 0.004 m, steps
+# <= 0.19 / 0.46 / 0.80 N (the same AC drift; the same bounds).
 HOLD_TENSION_RTOL = 5e-3
 HOLD_XZ_M, HOLD_XY_M, HOLD_UX_M = 0.1, 0.01, 1e-3
 HOLD_STEP_N = 6.0
 
 
-def test_study1_holds_still_from_the_equilibrium():
+@pytest.mark.parametrize('n', [1, 2, 3, 4])
+def test_study1_holds_still_from_the_equilibrium(n):
     from lockstep_emulation import emulate
     from iac_analysis.typestore import make_typestore
     ts = make_typestore()
-    out = emulate('study1_ac_cd', 500, ['duration_s=5.0'])
+    out = emulate('study1_ac_cd', 500, ['duration_s=5.0', f'cable.options.modal_beam.n_modes={n}'])
     cs = [ts.deserialize_cdr(r, 'iac_interfaces/msg/CableState') for r in out['/cable/state']]
     for name in ('tension_aircraft', 'tension_device'):
         a = np.array([getattr(m, name) for m in cs])

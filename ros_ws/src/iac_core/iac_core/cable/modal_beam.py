@@ -88,14 +88,14 @@ exceeds ~3.5 (study 1: ~5), while the converged cable (lumped mass, finite diffe
 equilibrium and refuses an unstable combination with the reason.
 """
 import math
-from typing import Callable, Optional, Sequence, Union
+from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 import scipy.linalg
 from scipy.linalg.lapack import dgeev as _dgeev
 from scipy.linalg.lapack import dsyev as _dsyev
 
-from ..config import CABLE_OPTION_LIMITS, CableModelKind, ModalBeamOrder
+from ..config import CABLE_OPTION_LIMITS, CableModelKind, IntRange, ModalBeamOrder, NumberRange
 from ..errors import ConfigError, StateError
 from . import shapes
 from .base import (CableEnds, CableModel, CableOutputs, CableParams, CableStepResult, DeviceEnd, EndForces,
@@ -122,10 +122,24 @@ MAX_SUBSTEPS = 100000
 # itself accepts up to shapes.MAX_MODES for convergence studies. n_points: odd (Simpson).
 _OFFERED = CABLE_OPTION_LIMITS[CableModelKind.MODAL_BEAM]
 ORDERS = tuple(str(o) for o in ModalBeamOrder)
-N_MODES_OFFERED = (_OFFERED['n_modes'].lo, _OFFERED['n_modes'].hi)
-N_POINTS_RANGE = (_OFFERED['n_points'].lo, _OFFERED['n_points'].hi)
-JOINT_STIFFNESS_MAX_NPM = _OFFERED['joint_stiffness_Npm'].hi
-JOINT_DAMPING_MAX_NSPM = _OFFERED['joint_damping_Nspm'].hi
+
+
+def _int_range(name: str) -> tuple[int, int]:
+    lim = _OFFERED[name]
+    assert isinstance(lim, IntRange)
+    return int(lim.lo), int(lim.hi)
+
+
+def _number_max(name: str) -> float:
+    lim = _OFFERED[name]
+    assert isinstance(lim, NumberRange)
+    return float(lim.hi)
+
+
+N_MODES_OFFERED = _int_range('n_modes')
+N_POINTS_RANGE = _int_range('n_points')
+JOINT_STIFFNESS_MAX_NPM = _number_max('joint_stiffness_Npm')
+JOINT_DAMPING_MAX_NSPM = _number_max('joint_damping_Nspm')
 # Small-deflection validity: max_deflection_m / L above this is outside the linear (plus foreshortening) beam: at
 # 0.15 L the first mode's tip slope is phi_1'(1) 0.075 = 0.21 rad, where the second-order foreshortening
 # 1/2 w'^2 misses its next term (w'^4 / 8: 1.1 % of it) and the linearized rotation (sin theta ~ theta) errs by
@@ -153,19 +167,19 @@ DEVICE_LOAD_MAX_PASSES = 20
 WEIGHT_SLOPE_STEP = 1e-6
 WEIGHT_POLY_DEGREE = 4
 WEIGHT_MIN_H = 1e-9
-WEIGHT_EXPONENT = 1.0
+WEIGHT_EXPONENT = 0.5
 # |H| = |int h| bound of an accepted weight: e between e^-50 and e^50 (study 1: |H(1)| = 7.2)
 WEIGHT_MAX_H = 50.0
 
 DeviceLoad = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
-def _is_number(v) -> bool:
+def _is_number(v: Any) -> bool:
     return not isinstance(v, bool) and isinstance(v, (int, float, np.floating, np.integer))
 
 
-def validate_options(n_modes=1, order='first', n_points=21, joint_stiffness_Npm=None, joint_damping_Nspm=None,
-                     n_modes_max: int = N_MODES_OFFERED[1]) -> dict:
+def validate_options(n_modes: Any = 1, order: Any = 'first', n_points: Any = 21, joint_stiffness_Npm: Any = None,
+                     joint_damping_Nspm: Any = None, n_modes_max: int = N_MODES_OFFERED[1]) -> dict:
     """The modal beam's options, checked once where they enter (ConfigError naming the option and the allowed
     range) and returned normalized: {n_modes, order, n_points, joint_stiffness_Npm, joint_damping_Nspm}
     (None = the model's default rule). ``n_modes_max``: the offered limit (N_MODES_OFFERED) for the scenario
@@ -194,7 +208,7 @@ def validate_options(n_modes=1, order='first', n_points=21, joint_stiffness_Npm=
                 joint_damping_Nspm=None if joint_damping_Nspm is None else float(joint_damping_Nspm))
 
 
-def _checked_test_weight(coef) -> Optional[shapes.ResidualWeight]:
+def _checked_test_weight(coef: Any) -> Optional[shapes.ResidualWeight]:
     """The ``test_weight`` option (the polynomial h(xi) of a ``shapes.ResidualWeight``, lowest coefficient first, as
     ``ModalBeamCable.restore_options`` returns it; set by the assembly, not offered to scenarios) or None."""
     if coef is None:
@@ -209,7 +223,7 @@ def _checked_test_weight(coef) -> Optional[shapes.ResidualWeight]:
     return shapes.ResidualWeight(c)
 
 
-def _weight_range(coef) -> float:
+def _weight_range(coef: Any) -> float:
     """max |H(xi)| = |int_0^xi h| on [0, 1] (201 points) of the polynomial h with coefficients ``coef``."""
     big_h = np.polynomial.Polynomial(np.asarray(coef, dtype=float)).integ(lbnd=0.0)
     return float(np.max(np.abs(big_h(np.linspace(0.0, 1.0, 201)))))
@@ -229,11 +243,11 @@ def coupled_joint_stiffness_Npm(device_mass_kg: float, macro_step_s: float,
     return float(device_mass_kg) * (float(coupling_number) / float(macro_step_s)) ** 2
 
 
-def _motion_of(device: DeviceEnd):
+def _motion_of(device: DeviceEnd) -> tuple:
     return device.r_ecef_m, device.v_ecef_mps, device.a_ecef_mps2
 
 
-def _statics_device_force(equilibrium, r_att_ecef_m, v_att_ecef_mps, env) -> np.ndarray:
+def _statics_device_force(equilibrium: Any, r_att_ecef_m: Any, v_att_ecef_mps: Any, env: Any) -> np.ndarray:
     """The force [N, ECEF] the CD applies to the cable in a ``statics.TowedEquilibrium``: its device tension
     along the device angle below the backward horizontal, in the vertical plane of the attachment's air velocity
     (the plane ``statics.equilibrium_points_ecef`` places the shape in; env sampled at the attachment)."""
@@ -398,9 +412,9 @@ class ModalBeamCable(CableModel):
         self._build(_checked_test_weight(test_weight))
         self._y = np.zeros(2 * self.nq)
         self._last_env = None
-        self._kin_cache = None      # (state array, its _point_kinematics)
+        self._kin_cache: Optional[tuple] = None      # (state array, its _point_kinematics)
         self._env_c = None          # (env arrays, axes c, their cable-axes fields)
-        self._taus = (0, 0.0, None)   # (n_sub, dt, stage times)
+        self._taus: tuple[int, float, Any] = (0, 0.0, None)   # (n_sub, dt, stage times)
         self._initialized = False
 
     # ------------------------------------------------------------------ construction (one seam each)
@@ -903,7 +917,7 @@ class ModalBeamCable(CableModel):
         return f_ac, (pm.ravel() @ _NEG_AXIAL) @ fr.c, -ev['F_J']
 
     # ------------------------------------------------------------------ initialization and statics
-    def initialize(self, ends: CableEnds, env=None, mode: str = 'straight', equilibrium=None,
+    def initialize(self, ends: CableEnds, env: Any = None, mode: str = 'straight', equilibrium: Any = None,
                    device_load: Union[DeviceLoad, np.ndarray, None] = None,
                    device_mass_kg: Optional[float] = None) -> Optional[DeviceEnd]:
         """Set the state: 'straight' (undeformed, q = q' = 0; returns None) or 'equilibrium': the beam's own
@@ -981,7 +995,8 @@ class ModalBeamCable(CableModel):
                 f'the static equilibrium deflects the beam {defl:.4g} m from its floating frame, beyond the '
                 f'small-deflection limit MAX_DEFLECTION_RATIO L = {limit:.4g} m'))
 
-    def geometric_to_elastic_ratio(self, q: np.ndarray, ends: CableEnds, env, tip_force_ecef_N=None) -> float:
+    def geometric_to_elastic_ratio(self, q: np.ndarray, ends: CableEnds, env: Any,
+                                   tip_force_ecef_N: Any = None) -> float:
         """|int N phi_1'^2 dx| / (EI int phi_1''^2 dx) at the static state q: the tension's share of the first
         bending mode's stiffness relative to EI's (N: ``axial_force_at_points``; trapezoid rule). What the first
         order neglects."""
@@ -1050,7 +1065,8 @@ class ModalBeamCable(CableModel):
         raise StateError(f'the CD load did not settle in {DEVICE_LOAD_MAX_PASSES} passes '
                          f'(last change {float(np.max(np.abs(f_new - f_dev))):.3g} N)')
 
-    def _towed_test_weight(self, q, ends, env, tip_force_ecef_N) -> Optional[shapes.ResidualWeight]:
+    def _towed_test_weight(self, q: np.ndarray, ends: CableEnds, env: Any,
+                           tip_force_ecef_N: np.ndarray) -> Optional[shapes.ResidualWeight]:
         """The bending test weight that makes the towed lateral operator self-adjoint at the static state q: the
         lateral load's change with the cable's own slope, p_w' = d p_lat / d w' (drag on the deformed tangent, per
         metre, at the points), makes (N w')' + p_w' w' non-self-adjoint; with e(x) = exp(int_0^x p_w' / N ds) it is
@@ -1079,7 +1095,7 @@ class ModalBeamCable(CableModel):
             norm = float(np.abs(h).max())
             if norm > best_norm:
                 best, best_norm = h, norm
-        if best is None or best_norm < WEIGHT_MIN_H:
+        if best is None or best_norm < WEIGHT_MIN_H or WEIGHT_EXPONENT == 0.0:
             return None
         coef = WEIGHT_EXPONENT * np.polynomial.polynomial.polyfit(self.point_xi, best,
                                                                   min(WEIGHT_POLY_DEGREE, self.n_points - 1))
@@ -1105,7 +1121,7 @@ class ModalBeamCable(CableModel):
         ev = self._evaluate(y, fr, ea, tip_force_ecef_N=tip_force_ecef_N)
         return self.mass_matrix @ ev['qdd']
 
-    def static_equilibrium(self, ends: CableEnds, env, tip_force_ecef_N=None, tol_m: float = 1e-9,
+    def static_equilibrium(self, ends: CableEnds, env: Any, tip_force_ecef_N: Any = None, tol_m: float = 1e-9,
                            max_iter: int = STATIC_MAX_ITER, q0: Optional[np.ndarray] = None) -> np.ndarray:
         """Elastic coordinates q of the static equilibrium in the (moving) frame with q' = q'' = 0: the joint
         holds the tip to ``ends.device`` (displacement controlled) or, with ``tip_force_ecef_N``, that dead force
@@ -1142,8 +1158,8 @@ class ModalBeamCable(CableModel):
                          f'(last change {change:.3g} m)')
 
     # ------------------------------------------------------------------ towed stability of the truncated basis
-    def towed_modes(self, ends: CableEnds, device: DeviceEnd, env, device_load: Union[DeviceLoad, np.ndarray],
-                    device_mass_kg: float, vectors: bool = False):
+    def towed_modes(self, ends: CableEnds, device: DeviceEnd, env: Any, device_load: Union[DeviceLoad, np.ndarray],
+                    device_mass_kg: float, vectors: bool = False) -> Any:
         """Eigenvalues [1/s] (with ``vectors``: and the eigenvectors, columns over [q, q', r_CD, v_CD]) of the
         continuous model (``derivative``) with the CD as a point mass
         ``device_mass_kg`` under its own forces (``device_load`` at zero acceleration, see ``initialize``),
@@ -1186,10 +1202,11 @@ class ModalBeamCable(CableModel):
                 f'modal_beam ({self.order} order, n_modes {self.n_modes}): its towed equilibrium is unstable in this '
                 f'basis (a mode at {abs(lam[k]):.3f} rad/s grows at {growth:.3g} 1/s): a spurious flutter of the '
                 f'truncated {self.n_modes}-mode basis under the drag on the deformed cable, not of the cable '
-                '(docs/cable.md, "Modal beam / Towed modes"); use n_modes 1 or the lumped_mass cable here')
+                f'({"even with" if self.test_weight is not None else "without"} the towed weighted residual; '
+                'docs/cable.md, "Modal beam / Towed modes"); use n_modes 1 or the lumped_mass cable here')
 
     # ------------------------------------------------------------------ public API
-    def interpolation_points_ecef(self, ends: CableEnds = None) -> np.ndarray:
+    def interpolation_points_ecef(self, ends: Optional[CableEnds] = None) -> np.ndarray:
         if ends is None:
             raise ConfigError('modal_beam.interpolation_points_ecef needs the ends (the frame moves with the AC)')
         self._check_ends(ends)
@@ -1204,7 +1221,7 @@ class ModalBeamCable(CableModel):
             raise StateError('modal_beam state is not finite')
         return y
 
-    def derivative(self, t: float, y: np.ndarray, ends: CableEnds, env) -> tuple:
+    def derivative(self, t: float, y: np.ndarray, ends: CableEnds, env: Any) -> tuple:
         self._check_ends(ends)
         y = self._validated_y(y)
         fr = self._frame(ends)
@@ -1215,7 +1232,7 @@ class ModalBeamCable(CableModel):
         f_ac, m_ac, f_cd = self._end_forces(y, fr, ev)
         return np.concatenate((y[self.nq:], ev['qdd'])), EndForces(f_ac, m_ac, f_cd)
 
-    def linear_system(self, y0: np.ndarray, fr, ea, kin=None) -> tuple:
+    def linear_system(self, y0: np.ndarray, fr: Any, ea: Any, kin: Any = None) -> tuple:
         """(A, pt_eff, b_q0, c_l, ev0) of the step's linear model y' = A y + b(tau) about y0 (module docstring);
         ``kin``: y0's ``_point_kinematics`` if already known.
 
@@ -1315,7 +1332,7 @@ class ModalBeamCable(CableModel):
             y = y + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         return y
 
-    def step(self, t: float, dt: float, ends: CableEnds, env) -> CableStepResult:
+    def step(self, t: float, dt: float, ends: CableEnds, env: Any) -> CableStepResult:
         self._check_ends(ends)
         if not (isinstance(dt, (int, float, np.floating, np.integer)) and math.isfinite(dt) and dt > 0):
             raise ConfigError(f'modal_beam step dt must be a finite number > 0 s, got {dt!r}')
@@ -1377,7 +1394,7 @@ class ModalBeamCable(CableModel):
         qd_t = y[nq:][self._it]
         return kin + float(qd_t @ self._half_torsion_mass @ qd_t)
 
-    def axial_force_at_points(self, ev: dict, fr) -> np.ndarray:
+    def axial_force_at_points(self, ev: dict, fr: Any) -> np.ndarray:
         """The model's axial force N(x_k) [N] at the interpolation points (the load-based N of the geometric
         stiffness): F_J,x + int_x^L p_x ds, p_x = the distributed loads' x component per length (drag, weight,
         Coriolis) minus the frame inertia m (C a_o + beta x)_x; trapezoid rule on the equally spaced points."""
@@ -1417,7 +1434,7 @@ class ModalBeamCable(CableModel):
                             min_axial_force_N=float(self.axial_force_at_points(ev, fr).min()),
                             max_deflection_m=math.sqrt(float((rho[:, 1] ** 2 + rho[:, 2] ** 2).max())))
 
-    def outputs(self, ends: CableEnds, env=None) -> CableOutputs:
+    def outputs(self, ends: CableEnds, env: Any = None) -> CableOutputs:
         """Outputs for the current state; ``env`` defaults to the environment of the last step/derivative
         (the AC tension comes from the momentum balance, which needs the loads)."""
         self._check_ends(ends)

@@ -23,7 +23,10 @@ Axial and torsion (clamped-free rod, e.g. Blevins table 8-16):
 Integrals are computed by Gauss-Legendre quadrature (``N_GAUSS`` points on [0, 1], exact to machine precision
 for the smooth integrands of the first ~10 modes); the tests compare them with the closed forms above.
 """
+from typing import Any, Callable, Optional
+
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
 from ..errors import ConfigError
@@ -36,7 +39,7 @@ MAX_MODES = 12
 N_GAUSS = 96
 
 
-def _check_n(n):
+def _check_n(n: Any) -> int:
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or not 1 <= n <= MAX_MODES:
         raise ConfigError(f'shapes: number of modes must be an integer in [1, {MAX_MODES}], got {n!r}')
     return int(n)
@@ -51,18 +54,18 @@ def cantilever_roots(n: int) -> np.ndarray:
                      for k in range(1, n + 1)])
 
 
-def cantilever_sigma(beta_l) -> np.ndarray:
+def cantilever_sigma(beta_l: ArrayLike) -> np.ndarray:
     """sigma_n = (cosh b + cos b) / (sinh b + sin b), evaluated as 1 - (1 - sigma) (cancellation free)."""
     b = np.asarray(beta_l, dtype=float)
     return 1.0 - _one_minus_sigma(b)
 
 
-def _one_minus_sigma(b):
+def _one_minus_sigma(b: np.ndarray) -> np.ndarray:
     # (sinh b + sin b - cosh b - cos b) / (sinh b + sin b) = (sin b - cos b - e^-b) / (sinh b + sin b)
     return (np.sin(b) - np.cos(b) - np.exp(-b)) / (np.sinh(b) + np.sin(b))
 
 
-def bending_shapes(xi, n: int, deriv: int = 0) -> np.ndarray:
+def bending_shapes(xi: ArrayLike, n: int, deriv: int = 0) -> np.ndarray:
     """Cantilever shapes phi_1..phi_n and their ``deriv``-th xi-derivative (0..4) at xi: array (len(xi), n)."""
     n = _check_n(n)
     if deriv not in (0, 1, 2, 3, 4):
@@ -82,7 +85,7 @@ def bending_shapes(xi, n: int, deriv: int = 0) -> np.ndarray:
     return b ** deriv * (hyp + trig)
 
 
-def rod_shapes(xi, n: int, deriv: int = 0) -> np.ndarray:
+def rod_shapes(xi: ArrayLike, n: int, deriv: int = 0) -> np.ndarray:
     """Clamped-free rod shapes psi_k = sin((2k-1) pi xi / 2), k = 1..n, ``deriv``-th xi-derivative: (len(xi), n)."""
     n = _check_n(n)
     if deriv not in (0, 1, 2):
@@ -104,14 +107,15 @@ def gauss_unit(n: int = N_GAUSS) -> tuple:
     return 0.5 * (x + 1.0), 0.5 * w
 
 
-def integral(f_a, f_b, weight=None, n: int = N_GAUSS) -> np.ndarray:
+def integral(f_a: Callable[[np.ndarray], np.ndarray], f_b: Callable[[np.ndarray], np.ndarray],
+             weight: Optional[Callable[[np.ndarray], np.ndarray]] = None, n: int = N_GAUSS) -> np.ndarray:
     """int_0^1 w(xi) f_a(xi)^T f_b(xi) dxi for shape callables f(xi) -> (len(xi), k); (ka, kb) matrix."""
     x, w = gauss_unit(n)
     ww = w if weight is None else w * weight(x)
     return np.einsum('q,qi,qj->ij', ww, f_a(x), f_b(x))
 
 
-def cumulative_slope_products(xi_points, n: int, n_gauss: int = N_GAUSS) -> np.ndarray:
+def cumulative_slope_products(xi_points: ArrayLike, n: int, n_gauss: int = N_GAUSS) -> np.ndarray:
     """S(xi) = int_0^xi phi_i'(s) phi_j'(s) ds (xi-derivatives) at the given points: (len(xi), n, n).
 
     The second-order "foreshortening" of a bent beam: the axial position of a point at xi moves by
@@ -133,7 +137,7 @@ class ShapeIntegrals:
       s_tip (n,n) = S(1) = bend_geo; s_int (n,n) int S; s_xint (n,n) int xi S; s_rod (n, n, n) int psi_k S
     """
 
-    def __init__(self, n: int, n_gauss: int = N_GAUSS):
+    def __init__(self, n: int, n_gauss: int = N_GAUSS) -> None:
         n = _check_n(n)
         self.n = n
         x, w = gauss_unit(n_gauss)
@@ -157,20 +161,20 @@ class ResidualWeight:
     projection of the bending equations (modal_beam: test functions e phi_i, trial functions phi_j). H is the
     polynomial antiderivative of ``h_coef`` (coefficients of h(xi) = H'(xi) in xi, lowest first)."""
 
-    def __init__(self, h_coef):
+    def __init__(self, h_coef: ArrayLike) -> None:
         self.coefficients = tuple(float(c) for c in np.asarray(h_coef, dtype=float).reshape(-1))
         self.h = np.polynomial.Polynomial(self.coefficients)
         self.big_h = self.h.integ(lbnd=0.0)
 
-    def value(self, xi) -> np.ndarray:
+    def value(self, xi: ArrayLike) -> np.ndarray:
         return np.exp(self.big_h(np.asarray(xi, dtype=float)))
 
-    def derivative(self, xi) -> np.ndarray:
+    def derivative(self, xi: ArrayLike) -> np.ndarray:
         x = np.asarray(xi, dtype=float)
         return self.h(x) * np.exp(self.big_h(x))
 
 
-def weighted_cumulative_products(xi_points, n: int, weight: ResidualWeight, n_gauss: int = N_GAUSS) -> tuple:
+def weighted_cumulative_products(xi_points: ArrayLike, n: int, weight: ResidualWeight, n_gauss: int = N_GAUSS) -> tuple:
     """(S_e, S_A) at the given points, each (len(xi), n, n): S_e(xi)_ij = int_0^xi (e phi_i)' phi_j' ds and its
     symmetric part S_A(xi)_ij = int_0^xi e phi_i' phi_j' ds (xi-derivatives): the weighted foreshortening virtual
     work (``cumulative_slope_products`` for e = 1)."""
@@ -192,7 +196,7 @@ class WeightedBendingIntegrals:
       s_tip, s_int, s_xint: S_e(1), int S_e, int xi S_e; the same of the symmetric part S_A: a_tip, a_int, a_xint
     (xi in [0, 1]; ``weighted_cumulative_products``). For e = 1 these are ShapeIntegrals' bend_* and s_*."""
 
-    def __init__(self, n: int, weight: ResidualWeight, n_gauss: int = N_GAUSS):
+    def __init__(self, n: int, weight: ResidualWeight, n_gauss: int = N_GAUSS) -> None:
         n = _check_n(n)
         self.n = n
         x, w = gauss_unit(n_gauss)
