@@ -7,6 +7,7 @@ test_cable_statics.py), the hanging chain with a tip mass (Bessel functions J0, 
 finite-difference solution of the towed cable's lateral string equation (computed here), the energy balance of
 the continuous equations of motion (integrated here), and study 1 run in the distributed cores.
 """
+import functools
 import math
 
 import numpy as np
@@ -290,7 +291,7 @@ def test_the_flutter_is_the_truncation_not_the_cable():
     assert all(e1 > e2 > 0.0 for e1, e2 in zip(errs, errs[1:]))
 
 
-def _string_on_the_statics(eq, params, plane, nodes=400):
+def _string_on_the_statics(eq, params, plane, nodes=100):
     """Lateral modes (eigenvalues, ascending |lambda|, upper half plane) of the towed string on the statics' shape
     (``towed_equilibrium``: its tension T(s) and inclination theta(s)), finite differences on ``nodes`` segments:
     m w_tt + d w_t = (T w')' - c w', the 135 kg CD at s = L (M w_tt = -T w'). The drag's slope and velocity
@@ -342,8 +343,17 @@ def _model_planes(mb, lam, vec):
     return {p: np.sort(f) for p, f in out.items()}
 
 
+@functools.lru_cache(maxsize=None)
+def _study1_string_frequencies(plane):
+    """The two lowest |lambda| of ``_string_on_the_statics`` at study 1's condition (computed once per plane)."""
+    eq = towed_equilibrium(V, RHO, STUDY1_DRAG_N, STUDY1_NET_WEIGHT_N, CableParams(), gravity_mps2=G0,
+                           extensible=True, n=301)
+    return np.abs(_string_on_the_statics(eq, CableParams(), plane)[:2])
+
+
 # The towed cable's lowest lateral frequencies at study 1's condition vs the string on the statics (finite
-# differences, 400 segments: xz 0.680 / 0.888 rad/s, xy 0.439 / 0.728 rad/s; 800 segments: the same 3 digits).
+# differences, 100 segments: xz 0.6798 / 0.8877 rad/s, xy 0.4385 / 0.7276 rad/s; 200 and 400 segments: the same
+# to 1e-4, i.e. 0.02 % of the 6 % bound).
 # Measured relative errors of the model, mode 1 (xz, xy): n = 1 -27 %, -12.5 % (one Galerkin shape); n = 2 +3.4 %,
 # -2.0 %; n = 3 -3.1 %, -3.9 %; n = 4 -1.2 %, -4.3 % (n = 6: -2.4 %, -4.8 %: the model converges to within ~5 % of the
 # string, which has no axial coupling, no joint and a dead CD); mode 2: n = 2 -6.0 %, +7.0 %; n = 3 +5.4 %, +4.3 %;
@@ -357,7 +367,7 @@ def test_towed_lateral_frequencies_converge_to_the_string_solution(n):
     mb, dev, ends, env, eq, load = _towed(CableParams(), STUDY1_DRAG_N, STUDY1_NET_WEIGHT_N, G0, n)
     planes = _model_planes(mb, *mb.towed_modes(ends, dev, env, load, M_CD_KG, vectors=True))
     for plane in ('xz', 'xy'):
-        fd = np.abs(_string_on_the_statics(eq, mb.params, plane)[:2])
+        fd = _study1_string_frequencies(plane)
         err = planes[plane][:2] / fd[:planes[plane][:2].size] - 1.0
         if n == 1:
             assert abs(err[0]) > 2.0 * TOWED_FREQ1_TOL         # the one-shape Galerkin error the weighting removes
