@@ -580,3 +580,13 @@ def test_study1_holds_still_from_the_equilibrium(n):
                       ('tip_lengthening', HOLD_UX_M)):
         a = np.array([getattr(m, name) for m in cs])
         assert np.ptp(a) < tol
+
+
+def test_test_weight_option_is_checked():
+    """The assembly-set ``test_weight`` option: polynomial coefficients of h = d ln e / d xi, finite, a bounded
+    weight range; anything else is a ConfigError naming the option."""
+    p = CableParams()
+    assert ModalBeamCable(p, n_modes=2, order='second', test_weight=[-5.3, 1.0, -3.0]).test_weight is not None
+    for bad in ([float('nan')], [], [1.0] * 6, 'abc', [200.0]):
+        with pytest.raises(ConfigError, match='modal_beam.test_weight'):
+            ModalBeamCable(p, n_modes=2, order='second', test_weight=bad)

@@ -83,9 +83,21 @@ exchange is bounded only for sqrt(k / m_CD) dt <~ 0.5 (measured; docs/cable.md "
 Towed stability of the truncated basis (docs/cable.md, "Modal beam / Towed modes"): the drag's dependence on the
 deformed tangent is a circulatory (non-self-adjoint) load; with a heavy CD at the tip, a Galerkin basis of 2-8
 cantilever modes gives the highest in-plane mode a spurious flutter once kappa L = (dF_n/dtheta) L / (2 T)
-exceeds ~3.5 (study 1: ~5), while the converged cable (lumped mass, finite differences) is stable.
-``initialize('equilibrium', device_mass_kg=...)`` checks the linearized towed modes of the model's own
-equilibrium and refuses an unstable combination with the reason.
+exceeds ~3.5 (study 1: ~5), while the converged cable (lumped mass, finite differences) is stable. The fix, for
+n_modes >= 2 in second order under a towed load: a weighted residual. With e(x) = exp(int_0^x p_w'/N ds)
+(p_w' = d p_lat / d w', the lateral load's change with the cable's own slope; N the axial force) the lateral
+operator (N w')' + p_w' w' = e^-1 (e N w')' is self-adjoint in the weight e, so the bending equations are projected
+on the test functions e^alpha phi_i (trial functions, kinematics and loads unchanged; alpha = WEIGHT_EXPONENT = 1/2:
+exact for the out-of-plane plane, whose p_w' is half the in-plane one, and half the in-plane circulatory term,
+below the basis' flutter threshold, while the CD end keeps e(L) ~ 0.03 of the weight for the statics). That gives
+M_b = m L int e phi phi^T, the loads' e(x_k) phi(x_k), the joint's e(L) phi(L) and the foreshortening's virtual work
+S_e(x) = int_0^x (e phi)' phi'^T (``shapes.WeightedBendingIntegrals``); its symmetric part S_A = int e phi' phi'^T
+is the geometric stiffness of the structural damping and of the macro step's A (the rest, which balances the
+drag's slope dependence, is frozen with the drag). ``initialize('equilibrium')`` computes e at its Galerkin
+equilibrium, rebuilds and solves the equilibrium again; ``restore_options`` hands the weight (option
+``test_weight``) to a rebuilt model. The weighted equations are not Lagrangian (the energy balance holds for e = 1:
+vacuum, still air, n_modes = 1). ``initialize('equilibrium', device_mass_kg=...)`` checks the linearized towed
+modes of the model's own equilibrium and refuses an unstable combination with the reason.
 """
 import math
 from typing import Any, Callable, Optional, Sequence, Union
