@@ -43,9 +43,10 @@ def run(out, scenario, mode):
     return out / 'bag'
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture
 def node():
-    """The example node, started by the test (and stopped by PID)."""
+    """The example node, started by the test (and stopped by PID); one per test: a second controller on the same
+    topic (e.g. the late-start test's own) would publish a second command per step."""
     p = subprocess.Popen([sys.executable, str(EXAMPLE), '--alt-m', '10010'], stdout=subprocess.DEVNULL,
                          stderr=subprocess.PIPE, env=dict(os.environ))
     time.sleep(1.0)
