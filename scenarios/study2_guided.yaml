@@ -45,11 +45,11 @@ cable:
   params: {length_m: 300.0, mass_kg: 500.0}
   options:                 # per model; the one of `model` is used (switch with --set cable.model=...)
     # order second: geometric stiffening (a towed cable's lateral stiffness comes from its tension).
-    # joint_stiffness_Npm 1e6: the ball joint to the CD is exchanged explicitly once per macro step; stable needs
-    # k dt^2 / m_CD < ~1 (here 0.74 at dt = 10 ms, m_CD = 135 kg). The model's default 100 EA/L = 1.5e7 N/m
-    # (k dt^2/m = 11) diverges within 1 s in the distributed run; its static compliance at 6 kN is 6 mm (the cable
-    # itself stretches 4 cm).
-    modal_beam: {order: second, joint_stiffness_Npm: 1.0e6}
+    # joint_stiffness_Npm 337500 = iac_core.cable.modal_beam.coupled_joint_stiffness_Npm(135 kg, 0.01 s), as in
+    # study2_formation: the ball joint to the CD is exchanged once per macro step; bounded needs sqrt(k/m_CD) dt <=
+    # 0.5 (docs/cable.md, "Modal beam / Coupling"; iac_core.stability refuses a macro step beyond it -- the former
+    # 1e6 N/m is 0.86, the value that grew in study 1 from 75 s).
+    modal_beam: {order: second, joint_stiffness_Npm: 337500.0}
     lumped_mass: {n_segments: 20}
 sensors:
   lv_cd_distance: {type: distance, between: [lv, cd]}

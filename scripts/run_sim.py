@@ -4,6 +4,7 @@
     run_sim.py --scenario <name|path> --out <dir> [--mode processes|single|monolithic] [--duration S]
                [--macro-step S] [--set key=value ...] [--domain-id N] [--storage mcap|sqlite3]
                [--step-timeout S] [--startup-timeout S] [--stop-grace S]   (docs/reliability.md)
+               [--strict] [--no-stability-check]
 
 processes (default): every node its own OS process, lock-stepped by the clock master over ROS 2 (loopback only).
 single: the same node classes in one process (one wait set). monolithic: the iac_core reference runner without
@@ -13,9 +14,14 @@ topology and message sizes as study 2; the benchmark baseline).
 The scenario is validated once and its models assembled once (the cable equilibrium included); every participant
 gets its resolved configuration as <out>/config/<name>.json (one parameter, config_file) and re-reads nothing.
 Writes <out>/bag (rosbag2, MCAP by default) and <out>/summary.json (scenario, mode, steps, wall time, real-time
-factor, start-up time to the first tick, final states, min LV-CD distance, exit status); logs of each node in
-<out>/logs/. Exits 0 on success,
-non-zero with a one-line reason on stderr otherwise (130 on Ctrl-C, after finalizing the bag).
+factor, start-up time to the first tick, final states, min LV-CD distance, the cable's energy balance, the validity
+monitors' ``warnings``, exit status); logs of each node in <out>/logs/. Exits 0 on success, 2 (one line naming the
+key) when the scenario is refused before step 0 -- including a macro step beyond a stability limit of the coupled
+system or a vehicle / cable point below the ground (``iac_core.stability``) --, non-zero with a one-line reason on
+stderr otherwise (130 on Ctrl-C, after finalizing the bag). The warnings of the validity monitors
+(``iac_core.monitors``: load factor, Mach/alpha beyond the aerodynamic tables or past stall, cable compression,
+bending, stress, points below the ground, energy residual) are listed at the end; ``--strict`` turns any warning into
+a FAILED run (exit 1, the bag finalized).
 Multi-host runs are an explicit opt-in (docs/architecture.md): IAC_MULTI_HOST=1 keeps the caller's
 ROS_AUTOMATIC_DISCOVERY_RANGE; otherwise discovery is forced to LOCALHOST.
 """
@@ -71,6 +77,10 @@ def parse_args(argv):
     ap.add_argument('--stop-grace', type=float, default=5.0,
                     help='after the run ended, time the nodes get to exit by themselves before SIGTERM/SIGKILL [s]')
     ap.add_argument('--no-progress', action='store_true', help='no progress output')
+    ap.add_argument('--strict', action='store_true',
+                    help='any validity warning (summary.json "warnings") fails the run (exit 1)')
+    ap.add_argument('--no-stability-check', action='store_true',
+                    help='run past the macro-step stability limits (for measuring them: scripts/stability_sweep.py)')
     ap.add_argument('--cable-points', type=int, default=21, help='skeleton only: cable interpolation points')
     ap.add_argument('--skeleton-fault', action='append', default=[], metavar='VEHICLE:PARAM=STEP',
                     help='skeleton only, for tests: fail_at_step / exit_at_step / mute_at_step of a vehicle')
@@ -136,7 +146,7 @@ def resolve(args, out):
     sf.write_text(scenario_yaml(scen))
     if args.mode == 'monolithic':
         check_guidance(scen)
-    assembly = assemble(scen)
+    assembly = assemble(scen, check_stability=not args.no_stability_check)
     specs = [] if args.mode == 'monolithic' else node_specs(participant_configs(assembly))
     return Resolved(specs, scen.macro_step_ns, scen.n_steps, sf, scen.name, args.storage or str(scen.recording.storage),
                     scen, assembly)
@@ -172,6 +182,28 @@ def bag_summary(bag_path, vehicle_types, sensor_topics=()):
             if m is not None:
                 dist = {'between': [lvs[0], cds[0]], 'min_m': m['min_m'], 't_s': m['t_s'], 'source': got[2]}
     return final, dist
+
+
+def run_checks(bag_path, has_cable):
+    """(warnings, energy balance summary or None) of a recorded run: the validity monitors' warnings from the
+    status topics and the cable's energy balance (``iac_analysis.metrics``: ``run_warnings``, ``energy_residual``)."""
+    from iac_analysis.bagio import read_bag
+    from iac_analysis.metrics import energy_residual, run_warnings
+    warnings = run_warnings(bag_path)
+    energy = None
+    if has_cable:
+        bag = read_bag(bag_path, topics=['/cable/force', '/cable/state'] + [f'/{n}/state' for n in has_cable])
+        er = energy_residual(bag)
+        energy = er['summary'] if er is not None else None
+    return warnings, energy
+
+
+def _warning_line(w):
+    count = f'{w["count"]} steps' if w.get('count', -1) >= 0 else 'count unknown (run ended early)'
+    worst = w.get('worst')
+    worst = f'{worst:.6g}' if worst is not None else '?'
+    return (f'  {w["source"]}: {w["kind"]} from step {w["first_step"]} (t = {w["first_t_s"]:.3f} s), {count}, worst '
+            f'{worst} {w["unit"]}, limit {w["limit"]:.6g} {w["unit"]}')
 
 
 def run_monolithic(r, out):
@@ -246,6 +278,33 @@ def main(argv=None):
                 if res['exit_code'] == 0:
                     res['exit_code'] = summary['exit_status'] = 1
                     res['message'] = summary['message'] = f'bag unreadable: {exc}'
+        if (out / 'bag' / 'metadata.yaml').exists() and r.scenario is not None and 'bag_error' not in summary:
+            try:
+                link = list(r.scenario.cable.link) if r.scenario.cable is not None else []
+                summary['warnings'], summary['energy_balance'] = run_checks(out / 'bag', link)
+            except Exception as exc:  # noqa: BLE001 -- report, do not hide the run's own status
+                summary['bag_error'] = f'checks: {type(exc).__name__}: {exc}'
+                summary['warnings'] = None
+        warns = summary.get('warnings') or []
+        eb = summary.get('energy_balance')
+        if eb is not None and not args.no_progress:
+            rel = eb.get('max_relative_residual')
+            print(f'run_sim: cable energy balance (W_in - dE - W_drag - W_damp, dE incl. the potential) / throughput: '
+                  f'max {rel if rel is not None else float("nan"):.3g} (threshold {eb["threshold"]:g}), final residual '
+                  f'{eb["final_residual_J"]:.4g} J of {eb["final_throughput_J"]:.4g} J', file=sys.stderr)
+        if warns:
+            print(f'run_sim: {len(warns)} validity warning(s) (summary.json "warnings"):', file=sys.stderr)
+            for w in warns:
+                print(_warning_line(w), file=sys.stderr)
+            if args.strict and res['exit_code'] == 0:
+                res['exit_code'] = summary['exit_status'] = 1
+                res['state'] = summary['state'] = 'failed'
+                res['message'] = summary['message'] = (f'--strict: {len(warns)} validity warning(s): '
+                                                       + ', '.join(f'{w["source"]} {w["kind"]}' for w in warns))
+        elif args.strict and summary.get('warnings') is None and res['exit_code'] == 0 and r.scenario is not None:
+            res['exit_code'] = summary['exit_status'] = 1
+            res['state'] = summary['state'] = 'failed'
+            res['message'] = summary['message'] = '--strict: the warnings could not be read from the bag'
         (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
         if res['exit_code'] != 0:
             print(f'run_sim: {res["state"]}: {res["message"]}', file=sys.stderr)

@@ -23,16 +23,18 @@ from iac_scenario.loader import load_scenario
 _TS = None
 
 
-def configs_of(scenario, overrides=None):
+def configs_of(scenario, overrides=None, check_stability=True):
     """The participants' configurations of a scenario, as the nodes read them (after the JSON round trip)."""
     sc = load_scenario(scenario, overrides)
-    return sc, [codec.loads(codec.dumps(c)) for c in participant_configs(assemble(sc))]
+    return sc, [codec.loads(codec.dumps(c)) for c in participant_configs(assemble(sc, check_stability))]
 
 
-def emulate(scenario, n_steps=None, overrides=None):
+def emulate(scenario, n_steps=None, overrides=None, cores=None, check_stability=True):
+    """``cores``: a dict filled with the participants' cores after the run ('vehicles': name -> VehicleCore,
+    'cable': CableCore or None), e.g. to read their validity monitors."""
     global _TS
     ts = _TS = _TS or make_typestore()
-    sc, cfgs = configs_of(scenario, overrides)
+    sc, cfgs = configs_of(scenario, overrides, check_stability)
     n = sc.n_steps if n_steps is None else n_steps
     out = {}
 
@@ -76,4 +78,6 @@ def emulate(scenario, n_steps=None, overrides=None):
         for v, c in veh.items():
             cmd = C.command_from_msg(cmds[v]) if v in cmds else None
             c.step(k, t, es, force if c.needs_force else None, cmd, guided.get(v, ''), last=last)
+    if cores is not None:
+        cores.update(vehicles=veh, cable=cab)
     return out

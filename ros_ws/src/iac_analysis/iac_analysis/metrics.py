@@ -24,11 +24,13 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from iac_core.constants import EGM96_GM_M3PS2, OMEGA_EARTH_RADPS
+from iac_core.constants import OMEGA_EARTH_RADPS
+from iac_core.monitors import EnergyBalance, attachment_velocity, collect_warnings, energy_summary
+from iac_core.monitors import cable_potential_J as _potential
 
 __all__ = ['Oscillation', 'find_extrema', 'log_decrement', 'fit_damped_sinusoid', 'oscillations_after',
-           'excitations', 'max_abs', 'min_distance', 'lv_cd_distance', 'energy_residual', 'cable_potential_J',
-           'final_states', 'summarize', 'timeseries', 'DEFLECTIONS', 'OSCILLATION_SIGNALS']
+           'excitations', 'max_abs', 'min_distance', 'lv_cd_distance', 'energy_residual', 'run_warnings',
+           'cable_potential_J', 'final_states', 'summarize', 'timeseries', 'DEFLECTIONS', 'OSCILLATION_SIGNALS']
 
 # CableState fields of the CD-end deflections in the floating (cable) frame (paper Fig. 8) and their units
 DEFLECTIONS = {'tip_deflection_xy': 'm', 'tip_deflection_xz': 'm', 'tip_lengthening': 'm', 'tip_torsion': 'rad'}
@@ -330,47 +332,29 @@ def lv_cd_distance(bag, a='lv', b='cd'):
     return None
 
 
-def _trapz_cum(t, p):
-    out = np.zeros_like(p)
-    if p.size > 1:
-        out[1:] = np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t))
-    return out
-
-
 def cable_potential_J(points_ecef_m, mass_kg, omega_radps):
-    """Gravitational + centrifugal potential energy [J] of the cable's mass, distributed uniformly over its
-    points with trapezoid weights (half a segment at each end): U = sum w_i m (-GM/|r_i| - omega^2 (x^2+y^2)/2).
-    Points: (K, 3N). Central gravity (EGM96 GM): the J2 part changes the potential difference over the
-    cable's few hundred metres of motion by ~1e-3 relative, well below the other terms of the residual."""
-    P = np.asarray(points_ecef_m, dtype=float)
-    n = P.shape[1] // 3
-    if n < 1:
-        return np.zeros(P.shape[0])
-    P = P.reshape(P.shape[0], n, 3)
-    w = np.full(n, 1.0 / max(n - 1, 1))
-    if n > 1:
-        w[0] = w[-1] = 0.5 / (n - 1)
-    else:
-        w[:] = 1.0
-    r = np.linalg.norm(P, axis=2)
-    u = -EGM96_GM_M3PS2 / r - 0.5 * omega_radps ** 2 * (P[..., 0] ** 2 + P[..., 1] ** 2)
-    return mass_kg * (u @ w)
+    """Gravitational + centrifugal potential energy [J] of the cable's mass per recorded step (points (K, 3N)):
+    ``iac_core.monitors.cable_potential_J`` (the function the cable participant's online balance uses)."""
+    return _potential(np.asarray(points_ecef_m, dtype=float).reshape(np.shape(points_ecef_m)[0], -1), mass_kg,
+                      omega_radps)
 
 
 def energy_residual(bag, cable='cable'):
-    """Energy balance of the cable coupling over the run (definition in docs/results.md):
+    """Energy balance of the cable over the run (definition in docs/results.md), with the same arithmetic as the
+    cable participant's online balance (``iac_core.monitors.EnergyBalance``):
 
     * work the vehicles do on the cable, ``W_in(t) = -int_0^t (F_ac . v_att + F_cd . v_cd) dt`` (trapezoid),
-      with F_ac, F_cd the cable's forces on the vehicles (``/cable/force``: ``force_on_aircraft``,
-      ``force_on_device``), v_cd the CD's ground velocity and v_att the AC attachment point's velocity
-      ``v_ac + C_be^T (omega_b x r_att_b)`` (attachment offset from the scenario, default 0);
-    * the cable's energy change ``dE = d(T + V + U)``: kinetic T and strain V from ``/cable/state``, U the
-      gravitational + centrifugal potential of its mass (:func:`cable_potential_J`);
-    * ``residual(t) = W_in(t) - dE(t)``: the energy the cable lost to the air (drag) and to its internal
-      damping (both dissipative: a growing positive residual) minus the energy the coupling (the partitioned
-      exchange of forces and states) created. With cable drag and damping off it is the coupling error alone.
-    Returns a dict with the time series (t_s, w_in_J, delta_e_J, residual_J) and its key figures, or None when
-    the bag lacks the topics.
+      with F_ac, F_cd the cable's forces on the vehicles (``/cable/force``), v_cd the CD's ground velocity and
+      v_att the AC attachment point's velocity ``v_ac + C_be^T (omega_b x r_att_b)``;
+    * the cable's energy change ``dE = d(T + V + U)``: kinetic T and strain V (incl. the joint spring) from
+      ``/cable/state``, U the gravitational + centrifugal potential of its mass (``potential_energy``, or from the
+      points for older bags);
+    * the dissipation the model reports, ``W_drag = int drag_dissipation dt``, ``W_damp = int damping_dissipation
+      dt`` (``/cable/state``; bags without these fields: 0 and ``dissipation_included`` false);
+    * ``residual(t) = W_in - dE - W_drag - W_damp``: the energy the partitioned coupling created (< 0: lost);
+    * scale: the throughput ``S(t) = int (|P_in| + P_drag + P_damp) dt``; ``relative = |residual| / S``.
+    Returns a dict with the time series (t_s, w_in_J, delta_e_J, w_drag_J, w_damp_J, throughput_J, residual_J,
+    power_in_W) and its key figures (``summary``), or None when the bag lacks the topics.
     """
     fs, cs = f'/{cable}/force', f'/{cable}/state'
     if not (bag.has(fs) and bag.has(cs)):
@@ -400,26 +384,55 @@ def energy_residual(bag, cable='cable'):
     if np.any(off != 0.0) and 'dcm_body_from_ecef' in A.columns:
         Cbe = np.asarray(A['dcm_body_from_ecef'], dtype=float)[iA].reshape(-1, 3, 3)
         w_b = A.vec('angular_rate_body')[iA]
-        v_ac = v_ac + np.einsum('kji,kj->ki', Cbe, np.cross(w_b, off))
+        v_ac = np.stack([attachment_velocity(v_ac[i], Cbe[i], w_b[i], off) for i in range(t.size)])
     p_in = -(np.einsum('ij,ij->i', f_ac, v_ac) + np.einsum('ij,ij->i', f_cd, v_cd))
-    w_in = _trapz_cum(t, p_in)
     e_mech = np.asarray(C['kinetic_energy'], float)[iC] + np.asarray(C['strain_energy'], float)[iC]
     mass = float((cab.get('params') or {}).get('mass_kg', 500.0))
     rot = (scen.get('environment') or {}).get('earth_rotation', True)
     omega = OMEGA_EARTH_RADPS if rot else 0.0
     pts = C.get('points_ecef')
-    pot_included = isinstance(pts, np.ndarray) and pts.ndim == 2 and pts.shape[1] >= 3
-    u = cable_potential_J(pts[iC], mass, omega) if pot_included else np.zeros(t.size)
-    e = e_mech + u
-    de = e - e[0]
-    res = w_in - de
-    scale = max(float(np.max(np.abs(w_in))), float(np.max(np.abs(de))), float(np.max(np.abs(u - u[0]))), 1e-12)
-    return {'t_s': t, 'w_in_J': w_in, 'delta_e_J': de, 'residual_J': res, 'power_in_W': p_in,
-            'summary': {'final_residual_J': float(res[-1]), 'max_abs_residual_J': float(np.max(np.abs(res))),
-                        'final_work_in_J': float(w_in[-1]), 'final_delta_energy_J': float(de[-1]),
-                        'relative_max_abs_residual': float(np.max(np.abs(res)) / scale),
-                        'energy_scale_J': scale, 'potential_included': bool(pot_included),
-                        'cable_mass_kg': mass, 'aircraft': ac, 'device': cd}}
+    u_rec = np.asarray(C['potential_energy'], float)[iC] if 'potential_energy' in C.columns else None
+    if u_rec is not None and np.all(np.isfinite(u_rec)):
+        u, pot_included = u_rec, True
+    else:
+        pot_included = isinstance(pts, np.ndarray) and pts.ndim == 2 and pts.shape[1] >= 3
+        u = cable_potential_J(pts[iC], mass, omega) if pot_included else np.zeros(t.size)
+    diss = all(k in C.columns for k in ('drag_dissipation', 'damping_dissipation'))
+    drag = np.asarray(C['drag_dissipation'], float)[iC] if diss else np.zeros(t.size)
+    damp = np.asarray(C['damping_dissipation'], float)[iC] if diss else np.zeros(t.size)
+    bal = EnergyBalance()
+    for i in range(t.size):
+        bal.add(float(t[i]), float(p_in[i]), float(e_mech[i] + u[i]), float(drag[i]), float(damp[i]))
+    out = bal.series()
+    out['power_in_W'] = p_in
+    summ = energy_summary(out)
+    summ.update({'potential_included': bool(pot_included), 'dissipation_included': bool(diss),
+                 'cable_mass_kg': mass, 'aircraft': ac, 'device': cd})
+    out['summary'] = summ
+    return out
+
+
+def run_warnings(bag_path):
+    """The validity monitors' warnings of a run (``iac_core.monitors``), read from its bag's status topics
+    (``/<vehicle>/status``, ``/<cable>/status``): a list of dicts (kind, source, first_step, first_t_s,
+    first_value, worst, limit, unit, count, message), sorted by first step (``collect_warnings``)."""
+    from rosbags.highlevel import AnyReader
+    from .bagio import BagError, interface_typestore, resolve_bag_path
+    bag = resolve_bag_path(bag_path)
+    arrays = []
+    try:
+        reader = AnyReader([bag], default_typestore=interface_typestore())
+        reader.open()
+        try:
+            conns = [c for c in reader.connections if c.topic.endswith('/status')
+                     and c.msgtype == 'diagnostic_msgs/msg/DiagnosticArray']
+            for conn, _, raw in reader.messages(connections=conns):
+                arrays.append(reader.deserialize(raw, conn.msgtype))
+        finally:
+            reader.close()
+    except Exception as e:  # noqa: BLE001  (rosbags/mcap raise many types on corrupt files)
+        raise BagError(f'{bag}: cannot read the status topics ({type(e).__name__}: {e})') from None
+    return collect_warnings(arrays)
 
 
 def _f(x):
@@ -533,7 +546,8 @@ _CABLE_COLUMNS = (('tension_aircraft_N', 'tension_aircraft'), ('tension_device_N
 def timeseries(bag, energy=None):
     """(column names, (K, n) float array) of the run's main signals on the union of the recorded step times
     (NaN where a topic has no sample): t_s, per vehicle <name>_<quantity>, per cable <cable>_<quantity>,
-    lv_cd_distance_m, the energy balance (cable_work_in_J, cable_energy_change_J, cable_energy_residual_J)."""
+    lv_cd_distance_m, the energy balance (cable_work_in_J, cable_energy_change_J, cable_drag_work_J,
+    cable_damping_work_J, cable_energy_throughput_J, cable_energy_residual_J = work in - change - drag - damping)."""
     parts = []
     for n in bag.vehicle_names:
         s = bag[f'/{n}/state']
@@ -550,6 +564,8 @@ def timeseries(bag, energy=None):
     if energy is not None:
         parts.append((np.round(energy['t_s'] * 1e9).astype(np.int64),
                       [('cable_work_in_J', energy['w_in_J']), ('cable_energy_change_J', energy['delta_e_J']),
+                       ('cable_drag_work_J', energy['w_drag_J']), ('cable_damping_work_J', energy['w_damp_J']),
+                       ('cable_energy_throughput_J', energy['throughput_J']),
                        ('cable_energy_residual_J', energy['residual_J'])]))
     if not parts:
         return ['t_s'], np.zeros((0, 1))

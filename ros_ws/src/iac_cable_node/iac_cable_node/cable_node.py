@@ -4,11 +4,18 @@ Parameter: ``config_file``, the :class:`~iac_runtime.participants.config.CableCo
 its resolved parameters and options, the link, the assembled initial state and ends).
 Subscribes (gated): ``/<ac>/state``, ``/<cd>/state``, ``/env/sample``.
 Publishes: ``/cable/env_request`` (at the tick), ``/cable/force`` and ``/cable/state`` (one per step)
-(``iac_runtime.participants.cable.ports``).
+(``iac_runtime.participants.cable.ports``), ``/cable/status`` (diagnostic_msgs/DiagnosticArray, on events: the
+validity monitors' warnings of ``iac_core.monitors`` -- compression, bending, stress, below ground, energy residual
+-- each at its first step, the run's list with count and worst value at the final step;
+``iac_core.monitors.status_entries``).
 """
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from iac_runtime import wire as C
 from iac_runtime.lockstep import Participant, participant_main, read_node_config
 from iac_runtime.participants.cable import ENV_KEY, CableCore, ports
 from iac_runtime.participants.config import CableConfig
+from iac_core.monitors import FINAL, FIRST, status_entries
 from iac_runtime.ports import InputKey, InputRole, OutputRole
 
 
@@ -22,6 +29,7 @@ class CableNode(Participant):
         self.req_pub = pubs[p.output(OutputRole.ENV_REQUEST)]
         self.force_pub = pubs[p.output(OutputRole.FORCE)]
         self.state_pub = pubs[p.output(OutputRole.CABLE_STATE)]
+        self.status_pub = pubs[p.output(OutputRole.STATUS)]
         self._ac = InputKey(InputRole.STATE, self.core.ac_name)
         self._cd = InputKey(InputRole.STATE, self.core.cd_name)
 
@@ -29,8 +37,19 @@ class CableNode(Participant):
         self.req_pub.publish_fields(self.core.tick(k, t_ns))
 
     def on_step(self, k, t_ns, inputs):
-        force, state = self.core.step(k, t_ns, inputs[self._ac], inputs[self._cd], inputs[ENV_KEY],
-                                      last=self.is_last_step(k))
+        last = self.is_last_step(k)
+        force, state = self.core.step(k, t_ns, inputs[self._ac], inputs[self._cd], inputs[ENV_KEY], last=last)
+        entries = status_entries(k, self.core.take_warnings(), FIRST)
+        if last:
+            entries += status_entries(k, self.core.monitor.warnings(), FINAL)
+        if entries:     # before the step's gated outputs, so the recorder has it when it acks the step
+            arr = DiagnosticArray()
+            C.fill(arr, {'header': C.header(t_ns, '')})
+            arr.status = [DiagnosticStatus(level=DiagnosticStatus.WARN, name=e['name'], message=e['message'],
+                                           hardware_id=self.name,
+                                           values=[KeyValue(key=a, value=b) for a, b in e['values']])
+                          for e in entries]
+            self.status_pub.publish(arr)
         self.force_pub.publish_fields(force)
         self.state_pub.publish_fields(state)
 

@@ -474,11 +474,14 @@ def _assemble_cable(scenario: Scenario, spec: CableSpec, vehicles: Mapping[str, 
                                cd_name: np.asarray(ef.force_on_device_ecef_N, dtype=float)}}
 
 
-def assemble(scenario: Scenario) -> Assembly:
+def assemble(scenario: Scenario, check_stability: bool = True) -> Assembly:
     """Scenario -> Assembly (every problem -> ScenarioError naming the file and the key path).
 
     The scenario comes validated from the config layer; what is checked here is what only the models know: the
-    vehicle data files and their command limits, the cable model's options and its initialization."""
+    vehicle data files and their command limits, the cable model's options and its initialization, and, before
+    step 0 (``iac_core.stability``), that no vehicle or cable point starts below the ground and (unless
+    ``check_stability`` is false: for measuring the limits, scripts/stability_sweep.py) that the macro step is
+    within every stability limit of the coupled system."""
     if not isinstance(scenario, Scenario):
         raise TypeError(f'assemble() takes an iac_core.config.Scenario (iac_scenario.load_scenario), got '
                         f'{type(scenario).__name__}')
@@ -501,6 +504,10 @@ def assemble(scenario: Scenario) -> Assembly:
     for b in vehicles.values():
         if b.x0 is None:     # pragma: no cover - the loader guarantees a placement
             raise _err(scenario.source, f'vehicles.{b.name}.initial', 'missing')
+    from .stability import check_ground, check_macro_step
+    check_ground(out)
+    if check_stability:
+        check_macro_step(out)
     return out
 
 

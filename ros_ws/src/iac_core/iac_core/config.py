@@ -156,6 +156,7 @@ CABLE_PARAM_LIMITS: Mapping[str, NumberRange] = {
     'cd_normal': NumberRange(0.0, 10.0, '-'),
     'cd_tangential': NumberRange(0.0, 10.0, '-'),
     'damping_ratio': NumberRange(0.0, 1.0, '-'),
+    'tensile_strength_Pa': NumberRange(0.0, 1e11, 'Pa', lo_incl=False),   # the stress monitor's limit
 }
 # Model options passed to iac_core.cable.make_cable (the rigid cable's device_mass_kg is the CD's: set by the
 # assembly, not offered)

@@ -14,3 +14,9 @@ float64 strain_energy               # [J]
 float64 kinetic_energy              # [J] relative to the rotating Earth
 uint32 substeps                     # internal sub-steps used in the macro step
 float64[] points_ecef               # [m] 3N interpolation points, ECEF, attachment first, CD end last
+# Energy balance and validity (iac_core.cable.CableOutputs; docs/cable.md "Energy balance"; NaN: not reported)
+float64 drag_dissipation            # [W] minus the power of the aerodynamic forces on the cable (>= 0 in still air)
+float64 damping_dissipation         # [W] power removed by structural damping and the joint damper (>= 0)
+float64 potential_energy            # [J] gravitational + centrifugal potential of the cable's mass (iac_core.monitors.cable_potential_J)
+float64 min_axial_force             # [N] most compressive axial force along the cable (< 0: compression)
+float64 max_deflection              # [m] largest elastic deflection from the cable frame's x axis (modal beam)

@@ -16,10 +16,13 @@ t_k, the messages a distributed run records, serialized with rosbags' typestore 
 | ``/sensors/<name>`` | iac_interfaces/RelativeDistance | the scenario's distance sensors |
 | ``/sim/scenario``, ``/sim/version`` | std_msgs/String | at t = 0 |
 | ``/sim/status`` | iac_interfaces/RunStatus | DONE at t_K |
+| ``/<vehicle>/status``, ``/cable/status`` | diagnostic_msgs/DiagnosticArray | the validity monitors' warnings
+  (``iac_core.monitors``, the same classes the participants call, on the same per-step outputs): each at its first
+  step, the run's list (count, worst value) at t_K (``iac_core.monitors.status_entries``) |
 
 Not written (they have no meaning without the lock-step exchange): ``/env/sample``, ``/cable/env_request``,
-``/<vehicle>/command``, ``/<vehicle>/status``, ``/sim/tick``, ``/sim/ack``. Bag metadata ``custom_data``:
-iac.scenario_name, iac.software_version, iac.mode = monolithic.
+``/<vehicle>/command``, the command events of ``/<vehicle>/status``, ``/sim/tick``, ``/sim/ack``. Bag metadata
+``custom_data``: iac.scenario_name, iac.software_version, iac.mode = monolithic.
 """
 import time
 from pathlib import Path
@@ -32,6 +35,7 @@ from iac_core.assembly import Assembly, assemble, reference_run
 from iac_core.cable.base import EndForces
 from iac_core.config import Storage
 from iac_core.constants import NS_PER_S
+from iac_core.monitors import attachment_velocity, cable_monitor, vehicle_monitor
 from iac_scenario.loader import scenario_yaml
 
 from . import software_version
@@ -39,8 +43,10 @@ from . import wire as C
 from .markers import MARKER_TOPIC, LocalTangentPlane, markers_from_messages, to_marker_array_rosbags
 from .participants.cable import end_of_run_result
 from .participants.sensor import DistanceSensorCore
+from iac_core.monitors import FINAL, FIRST, status_entries
 
 MARKER_TYPE = 'visualization_msgs/msg/MarkerArray'
+DIAG_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 
 __all__ = ['write_bag']
 
@@ -50,6 +56,18 @@ BAG_VERSION = 9
 def _outputs_at(outputs, k):
     """VehicleOutputs-like object of step k from the runner's per-field arrays."""
     return SimpleNamespace(**{f: (v[k] if np.ndim(v) else v) for f, v in outputs.items()})
+
+
+def _diagnostic_array(ts, t_ns, entries, hardware_id):
+    """A rosbags DiagnosticArray of ``status_entries`` (level WARN)."""
+    T = ts.types
+    sec, nsec = divmod(int(t_ns), NS_PER_S)
+    hdr = T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id='')
+    level = 1                                         # DiagnosticStatus.WARN
+    st = [T['diagnostic_msgs/msg/DiagnosticStatus'](
+        level=level, name=e['name'], message=e['message'], hardware_id=hardware_id,
+        values=[T['diagnostic_msgs/msg/KeyValue'](key=a, value=b) for a, b in e['values']]) for e in entries]
+    return T[DIAG_TYPE](header=hdr, status=st)
 
 
 def write_bag(assembly, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, markers_every_n_steps=10,
@@ -94,6 +112,20 @@ def write_bag(assembly, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, mar
         link = b.cable_link
         co = ref.cable_outputs
         ltp = None
+        # the validity monitors of every runner (iac_core.monitors) on the reference's per-step outputs
+        vmon = {n: vehicle_monitor(n, v.model) for n, v in b.vehicles.items()}
+        cmon = (cable_monitor('cable', sc.cable.model, b.cable_params, b.environment)
+                if link is not None and co else None)
+        off = b.cable_params.attachment_offset_body_m if cmon is not None else None
+        last_k = len(ref.times_ns) - 1
+
+        def write_status(topic, t_ns, entries, who):
+            nonlocal n_msgs
+            if entries:
+                writer.write(conn(topic, DIAG_TYPE), int(t_ns),
+                             ts.serialize_cdr(_diagnostic_array(ts, t_ns, entries, who), DIAG_TYPE))
+                n_msgs += 1
+
         for k, t_ns in enumerate(ref.times_ns):
             write('/clock', 'rosgraph_msgs/msg/Clock', t_ns, {'clock': C.stamp(t_ns)})
             msgs = {}
@@ -104,12 +136,26 @@ def write_bag(assembly, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, mar
                 else:
                     o = _outputs_at(ref.outputs[name], k)
                     f = C.vehicle_state_fields(name, str(v.type), k, t_ns, x, o, v.model.mass_kg)
+                    mon = vmon[name]
+                    entries = status_entries(k, mon.check(k, t_ns / NS_PER_S, o), FIRST)
+                    if k == last_k:
+                        entries += status_entries(k, mon.warnings(), FINAL)
+                    write_status(f'/{name}/status', t_ns, entries, name)
                 write(f'/{name}/state', 'iac_interfaces/msg/VehicleState', t_ns, f)
                 msgs[name] = C.to_rosbags(ts, 'iac_interfaces/msg/VehicleState', f)
             cable_msg = None
             if link is not None and co:
                 out = SimpleNamespace(**{f: co[f][k] for f in co})
-                cf = C.cable_state_fields(k, t_ns, 'cable', str(sc.cable.model), out, 0)
+                o_ac = ref.outputs[link[0]]
+                v_att = attachment_velocity(ref.states[link[0]][k][3:], o_ac['dcm_body_from_ecef'][k],
+                                            o_ac['omega_body_radps'][k], off)
+                entries = status_entries(k, cmon.check(k, t_ns / NS_PER_S, out, co['force_on_aircraft_ecef_N'][k],
+                                                       co['force_on_device_ecef_N'][k], v_att,
+                                                       ref.states[link[1]][k][3:]), FIRST)
+                if k == last_k:
+                    entries += status_entries(k, cmon.warnings(), FINAL)
+                write_status('/cable/status', t_ns, entries, 'cable')
+                cf = C.cable_state_fields(k, t_ns, 'cable', str(sc.cable.model), out, 0, cmon.potential_J)
                 write('/cable/state', 'iac_interfaces/msg/CableState', t_ns, cf)
                 cable_msg = C.to_rosbags(ts, 'iac_interfaces/msg/CableState', cf)
                 x_cd = ref.states[link[1]][k]

@@ -13,6 +13,8 @@ The ``*_from_msg`` functions read any object with the message's attributes (rclp
 
 Units and frames: exactly those of the .msg comments (SI, ECEF; angles in rad).
 """
+import math
+
 import numpy as np
 
 from iac_core.constants import NS_PER_S
@@ -371,8 +373,9 @@ def aircraft_force_from_msg(msg):
     return RampForce(vec_from_msg(msg.force_on_aircraft), vec_from_msg(msg.force_rate_aircraft))
 
 
-def cable_state_fields(step, t_ns, name, model, outputs, substeps=1):
-    """CableState fields from iac_core.cable.CableOutputs."""
+def cable_state_fields(step, t_ns, name, model, outputs, substeps=1, potential_J=math.nan):
+    """CableState fields from iac_core.cable.CableOutputs (``potential_J``: the cable's gravitational + centrifugal
+    potential energy, ``iac_core.monitors.cable_potential_J``; NaN: not given)."""
     o = outputs
     return {'header': header(t_ns), 'step': int(step), 'name': name, 'model': model,
             'elastic_coordinates': np.asarray(o.elastic_coordinates, dtype=float).reshape(-1),
@@ -380,7 +383,12 @@ def cable_state_fields(step, t_ns, name, model, outputs, substeps=1):
             'tip_lengthening': float(o.tip_lengthening_m), 'tip_torsion': float(o.tip_torsion_rad),
             'tension_aircraft': float(o.tension_aircraft_N), 'tension_device': float(o.tension_device_N),
             'strain_energy': float(o.strain_energy_J), 'kinetic_energy': float(o.kinetic_energy_J),
-            'substeps': int(substeps), 'points_ecef': np.asarray(o.points_ecef_m, dtype=float).reshape(-1)}
+            'substeps': int(substeps), 'points_ecef': np.asarray(o.points_ecef_m, dtype=float).reshape(-1),
+            'drag_dissipation': float(getattr(o, 'drag_dissipation_W', math.nan)),
+            'damping_dissipation': float(getattr(o, 'damping_dissipation_W', math.nan)),
+            'potential_energy': float(potential_J),
+            'min_axial_force': float(getattr(o, 'min_axial_force_N', math.nan)),
+            'max_deflection': float(getattr(o, 'max_deflection_m', math.nan))}
 
 
 def env_request_fields(step, t_ns, requester, points):

@@ -7,7 +7,9 @@ the vehicle's specification, its assembled initial state and interface force, it
 Subscribes and publishes what ``iac_runtime.participants.vehicle.ports`` declares: ``/env/sample`` (gated),
 ``/cable/force`` (gated; the aircraft and capturing device of the cable link), ``/<vehicle>/command`` (gated for a
 lock-step guidance, latest-held for a free-running one); ``/<vehicle>/state`` (one per step), ``/<vehicle>/status``
-(diagnostic_msgs/DiagnosticArray, on events: rejected, saturated or rate-limited commands, ground impact).
+(diagnostic_msgs/DiagnosticArray, on events: rejected, saturated or rate-limited commands, ground impact, and the
+validity monitors' warnings of ``iac_core.monitors``: each at its first step, the run's list with count and worst
+value at the final tick; ``iac_core.monitors.status_entries``).
 """
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -16,6 +18,7 @@ from iac_core.errors import ConfigError
 from iac_runtime import wire as C
 from iac_runtime.lockstep import Participant, participant_main, read_node_config
 from iac_runtime.participants.config import VehicleConfig
+from iac_core.monitors import FINAL, FIRST, status_entries
 from iac_runtime.participants.vehicle import COMMAND_KEY, ENV_KEY, FORCE_KEY, VehicleCore, ports
 from iac_runtime.ports import OutputRole
 
@@ -43,7 +46,8 @@ class VehicleNode(Participant):
 
     def on_tick(self, k, t_ns):
         self.state_pub.publish_fields(self.core.tick(k, t_ns))
-        self._publish_events(t_ns)
+        final = self.is_last_step(k) and self.core.monitor is not None
+        self._publish_events(t_ns, k, final)
 
     def on_step(self, k, t_ns, inputs):
         cmd, source = None, ''
@@ -62,16 +66,23 @@ class VehicleNode(Participant):
             self.request_end(text)    # an event, not a failure: the run ends normally after step kk (issue 6)
         self._publish_events(t_ns)
 
-    def _publish_events(self, t_ns):
+    def _publish_events(self, t_ns, k_now=None, final=False):
         ev = self.core.take_events()
-        if not ev:
+        entries = [{'level': lvl, 'name': self.core.name, 'message': text[:500], 'values': [('step', str(k))]}
+                   for k, lvl, text in ev]
+        if k_now is not None:
+            entries += status_entries(k_now, self.core.take_warnings(), FIRST)
+            if final:        # the run's warnings with their count and worst value, at the final tick
+                entries += status_entries(k_now, self.core.monitor.warnings(), FINAL)
+        if not entries:
             return
         arr = DiagnosticArray()
         C.fill(arr, {'header': C.header(t_ns, '')})
         levels = {'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
-        arr.status = [DiagnosticStatus(level=levels[lvl], name=self.core.name, message=text[:500],
-                                       hardware_id=self.name, values=[KeyValue(key='step', value=str(k))])
-                      for k, lvl, text in ev]
+        arr.status = [DiagnosticStatus(level=levels[e['level']], name=e['name'], message=e['message'],
+                                       hardware_id=self.name,
+                                       values=[KeyValue(key=a, value=b) for a, b in e['values']])
+                      for e in entries]
         self.status_pub.publish(arr)
 
 

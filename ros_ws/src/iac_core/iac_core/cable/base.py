@@ -51,9 +51,15 @@ class CableParams:
     damping_ratio: float = 0.02       # structural damping ratio of the elastic modes / segments
     attachment_offset_body_m: tuple = (0.0, 0.0, 0.0)  # attachment point in AC body axes
     phi_rad: float = 0.0              # rotation of the cable attachment about AC body y
+    # Validity limit of the stress, tension / area_m2 (iac_core.monitors 'cable_stress'). Source: EN 12385-4 /
+    # ISO 2408 steel wire-rope grade 1770 (minimum tensile strength of the wires 1770 N/mm^2, the common grade;
+    # 1960 the high one). The rope's minimum breaking force is ~0.8 of wires x strength (spinning loss): the limit
+    # is the material's, not a design load with a safety factor.
+    tensile_strength_Pa: float = 1.77e9
 
     def __post_init__(self):
-        for name in ('length_m', 'mass_kg', 'youngs_modulus_Pa', 'shear_modulus_Pa', 'density_kgpm3'):
+        for name in ('length_m', 'mass_kg', 'youngs_modulus_Pa', 'shear_modulus_Pa', 'density_kgpm3',
+                     'tensile_strength_Pa'):
             _check_positive(name, getattr(self, name))
         for name in ('cd_normal', 'cd_tangential', 'damping_ratio', 'phi_rad'):
             v = getattr(self, name)

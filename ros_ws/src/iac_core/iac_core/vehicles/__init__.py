@@ -75,7 +75,7 @@ class VehicleModel:
     """A 3-DOF point-mass vehicle: mass, reference area, aerodynamics, propulsion, command limits."""
 
     def __init__(self, name, kind, mass_kg, reference_area_m2, aero, limits, rate_limits=None,
-                 propulsion=None, provenance=None, description=''):
+                 propulsion=None, provenance=None, description='', load_factor_max=None):
         if kind not in VEHICLE_TYPES:
             raise ConfigError(f'{name}.type must be one of {VEHICLE_TYPES}, got {kind!r}')
         for key, val in (('mass_kg', mass_kg), ('reference_area_m2', reference_area_m2)):
@@ -110,13 +110,18 @@ class VehicleModel:
         self.propulsion = propulsion
         self.provenance = dict(provenance or {})
         self.description = description
+        if load_factor_max is not None and not (isinstance(load_factor_max, (int, float)) and
+                                                np.isfinite(load_factor_max) and load_factor_max > 0):
+            raise ConfigError(f'{name}.validity.load_factor_max must be a finite number > 0, got {load_factor_max!r}')
+        # structural limit load factor |n| (the validity monitor's limit, iac_core.monitors); None: not monitored
+        self.load_factor_max = None if load_factor_max is None else float(load_factor_max)
 
     def __repr__(self):
         return f'VehicleModel({self.name!r}, {self.kind}, m={self.mass_kg:g} kg, S={self.reference_area_m2:g} m^2)'
 
     def with_mass(self, mass_kg):
         return VehicleModel(self.name, self.kind, mass_kg, self.reference_area_m2, self.aero, self.limits,
-                            self.rate_limits, self.propulsion, self.provenance, self.description)
+                            self.rate_limits, self.propulsion, self.provenance, self.description, self.load_factor_max)
 
     # -- commands -----------------------------------------------------------------------------------
     def make_command(self, cmd=None, **kw):
@@ -400,8 +405,9 @@ def load_vehicle(name_or_path, overrides=None):
                 raise ConfigError(f'{name}.propulsion.{key} must be a finite number > 0, got {v!r}')
             vals.append(float(v))
         propulsion = Propulsion(*vals)
+    n_max = _value(raw, 'validity.load_factor_max', name, required=False) if 'validity' in raw else None
     return VehicleModel(name, kind, _value(raw, 'mass_kg', name), _value(raw, 'reference_area_m2', name), aero,
-                        limits, rates, propulsion, provenance, raw.get('description', ''))
+                        limits, rates, propulsion, provenance, raw.get('description', ''), n_max)
 
 
 __all__ = ['GliderCommand', 'AircraftCommand', 'Propulsion', 'VehicleModel', 'load_vehicle',

@@ -22,11 +22,12 @@ import numpy as np
 from iac_core.assembly import build_environment, cable_outputs, restore_cable
 from iac_core.cable import AircraftEnd, CableEnds, CableStepResult, DeviceEnd
 from iac_core.constants import NS_PER_S
+from iac_core.monitors import attachment_velocity, cable_monitor
 
 from .. import topics as T
 from .. import wire as C
-from ..ports import (CABLE_STATE, ENV_REQUEST, ENV_SAMPLE, INTERFACE_FORCE, VEHICLE_STATE, InputKey, InputPort,
-                     InputRole, OutputPort, OutputRole, Ports)
+from ..ports import (CABLE_STATE, DIAGNOSTIC_ARRAY, ENV_REQUEST, ENV_SAMPLE, INTERFACE_FORCE, VEHICLE_STATE, InputKey,
+                     InputPort, InputRole, OutputPort, OutputRole, Ports)
 from .config import CableConfig
 
 ENV_KEY = InputKey(InputRole.ENV)
@@ -34,14 +35,15 @@ ENV_KEY = InputKey(InputRole.ENV)
 
 def ports(cfg: CableConfig) -> Ports:
     """Subscribes (gated) /<ac>/state, /<cd>/state and /env/sample; publishes /<cable>/env_request (at the tick),
-    /<cable>/force and /<cable>/state (one per step)."""
+    /<cable>/force and /<cable>/state (one per step), /<cable>/status (on events: the validity monitors' warnings)."""
     ac, cd = cfg.link
     return Ports((InputPort(T.state_topic(ac), VEHICLE_STATE, InputKey(InputRole.STATE, ac)),
                   InputPort(T.state_topic(cd), VEHICLE_STATE, InputKey(InputRole.STATE, cd)),
                   InputPort(T.ENV_SAMPLE, ENV_SAMPLE, ENV_KEY)),
                  (OutputPort(T.env_request_topic(cfg.name), ENV_REQUEST, OutputRole.ENV_REQUEST),
                   OutputPort(T.cable_force_topic(cfg.name), INTERFACE_FORCE, OutputRole.FORCE),
-                  OutputPort(T.cable_state_topic(cfg.name), CABLE_STATE, OutputRole.CABLE_STATE)))
+                  OutputPort(T.cable_state_topic(cfg.name), CABLE_STATE, OutputRole.CABLE_STATE),
+                  OutputPort(T.status_topic(cfg.name), DIAGNOSTIC_ARRAY, OutputRole.STATUS, per_step=False)))
 
 
 def end_of_run_result(ef, outputs) -> CableStepResult:
@@ -56,8 +58,11 @@ class CableCore:
         self.config = cfg
         self.name = cfg.name
         self.ends0 = cfg.ends0.ends()
-        self.cable = restore_cable(cfg.model, cfg.params, cfg.options, cfg.state0, self.ends0,
-                                   build_environment(cfg.environment))
+        env_full = build_environment(cfg.environment)
+        self.cable = restore_cable(cfg.model, cfg.params, cfg.options, cfg.state0, self.ends0, env_full)
+        # validity monitors and the running energy balance (iac_core.monitors), on the published outputs and forces
+        self.monitor = cable_monitor(cfg.name, cfg.model, cfg.params, env_full)
+        self.new_warnings = []
         self.model = str(cfg.model)
         self.ac_name, self.cd_name = cfg.link
         self.dt_s = cfg.dt_ns / NS_PER_S
@@ -97,7 +102,16 @@ class CableCore:
             self._next_outputs = res.outputs
             substeps = res.substeps
         self.ends_prev = ends
+        ac = ends.aircraft
+        v_att = attachment_velocity(ac.v_ecef_mps, ac.dcm_body_from_ecef, ac.omega_body_radps,
+                                    self.config.params.attachment_offset_body_m)
+        self.new_warnings.extend(self.monitor.check(k, t_s, out, res.force_on_aircraft_ecef_N,
+                                                    res.force_on_device_ecef_N, v_att, cd.v_ecef_mps))
         force = C.interface_force_fields(k, t_ns, self.name, self.ac_name, self.cd_name, res, cd.r_ecef_m,
                                          cd.v_ecef_mps, cd.a_ecef_mps2)
-        state = C.cable_state_fields(k, t_ns, self.name, self.model, out, substeps)
+        state = C.cable_state_fields(k, t_ns, self.name, self.model, out, substeps, self.monitor.potential_J)
         return force, state
+
+    def take_warnings(self):
+        w, self.new_warnings = self.new_warnings, []
+        return w

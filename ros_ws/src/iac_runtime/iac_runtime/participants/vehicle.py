@@ -31,6 +31,7 @@ from iac_core.dynamics import step as dyn_step
 from iac_core.dynamics import vehicle_outputs
 from iac_core.earth import geodetic_from_ecef
 from iac_core.errors import IacError, StateError
+from iac_core.monitors import vehicle_monitor
 
 from .. import topics as T
 from .. import wire as C
@@ -83,6 +84,11 @@ class VehicleCore:
         self.events = []                # (k, text) of rejected / saturated / limited commands (status topic)
         self.ground_impact = None       # (k, t_s) of the first step that ended below the ground
         self._last_flags = ()
+        # validity monitors (iac_core.monitors): checked on the outputs of every tick; new warnings are published
+        # on /<vehicle>/status at their first step, the run's summary at the final tick
+        self.monitor = vehicle_monitor(self.name, self.model)
+        self.new_warnings = []          # MonitorWarning first seen since the last take_warnings()
+        self.final_warnings = None      # set at the final tick: every warning of the run (count, worst)
 
     @property
     def needs_force(self):
@@ -113,6 +119,10 @@ class VehicleCore:
         ev, self.events = self.events, []
         return ev
 
+    def take_warnings(self):
+        w, self.new_warnings = self.new_warnings, []
+        return w
+
     # ------------------------------------------------------------------ per step
     def tick(self, k, t_ns):
         """VehicleState fields at t_k (see the module docstring)."""
@@ -129,6 +139,8 @@ class VehicleCore:
             cmd = self.cp.prev
         f_ext = self._force_at_tick(k)
         o = vehicle_outputs(t_s, self.x, self.model, cmd, env, f_ext)
+        if self.monitor is not None:
+            self.new_warnings.extend(self.monitor.check(k, t_s, o))
         # the flag of the command in effect at t_k: guided vehicles fly cp.prev = the result of step k-1
         sat = bool(self.cmd is not None and self.cmd.saturated)
         return C.vehicle_state_fields(self.name, str(self.type), k, t_ns, self.x, o, self.model.mass_kg,

@@ -50,3 +50,5 @@ rate_limits:
   c_a: {value: 0.5, assumption: "spoiler deployment in ~2 s"}
   psi_rad: {value: 3.0, unit: deg/s, assumption: "standard-rate turn (3 deg/s)"}
   theta_rad: {value: 3.0, unit: deg/s, assumption: "gentle transport-aircraft pitch rate"}
+validity:
+  load_factor_max: {value: 2.5, source: "14 CFR 25.337(b): the positive limit manoeuvring load factor of a transport-category aircraft of the 747's weight is 2.5 (2.1 + 24000/(W_lb + 10000), need not exceed 2.5); monitored on |n| of aerodynamic + thrust + cable force (iac_core.monitors)"}

@@ -41,3 +41,5 @@ rate_limits:
   alpha_rad: {value: 30.0, unit: deg/s, assumption: "highly agile small vehicle (seed paper sec. 3.3): servo-driven surfaces, tens of deg/s"}
   mu_rad: {value: 90.0, unit: deg/s, assumption: "small-vehicle roll rate (missile-like airframes reach several 100 deg/s; limited by the cable attachment)"}
   beta_rad: {value: 30.0, unit: deg/s, assumption: "same as alpha"}
+validity:
+  load_factor_max: {value: 10.0, assumption: "not public; a 135 kg agile missile-like winged device (seed paper sec. 3.3) built like a target drone / small UAV airframe, designed to ~+-9..10 g; monitored on |n| incl. the cable force (iac_core.monitors)"}

@@ -38,3 +38,5 @@ rate_limits:
   alpha_rad: {value: 5.0, unit: deg/s, assumption: "large, heavy booster with body flap/elevon trim: a few deg/s"}
   mu_rad: {value: 10.0, unit: deg/s, assumption: "roll rate typical of large winged re-entry vehicles (Shuttle ~5-10 deg/s)"}
   beta_rad: {value: 5.0, unit: deg/s, assumption: "same order as alpha"}
+validity:
+  load_factor_max: {value: 2.5, assumption: "not public for the SpaceLiner booster; the Space Shuttle orbiter's design limit load factor of +2.5 g (a winged re-entry stage of similar structural philosophy); the study-2 glide flies |n| ~ 1.0 (iac_core.monitors)"}

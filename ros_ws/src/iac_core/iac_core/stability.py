@@ -1,0 +1,133 @@
+"""Checks of an assembled scenario before step 0 (pure functions; called by ``iac_core.assembly.assemble``).
+
+* **Ground**: a vehicle or any cable interpolation point below the ground at t = 0 is a scenario error.
+* **Macro step against the coupled system's stability limits** (docs/verification.md, "Stability limit of the
+  macro step"; each limit is refused with its name and the largest admissible macro step -- the lock-step exchange
+  cannot be sub-stepped by one participant alone, so refusing is the honest choice for every exchange limit):
+
+  - modal beam: the ball joint is exchanged explicitly once per macro step (the CD integrates the joint impedance
+    while the beam follows the CD's extrapolated path), bounded only while sqrt(k / m_CD) dt <=
+    ``modal_beam.COUPLING_NUMBER`` (0.5; measured: 0.47 bounded, 0.86 grew; docs/cable.md "Modal beam / Coupling");
+  - lumped mass: with the 'instantaneous' coupling its own ``max_macro_step_s`` (max_coupling_number /
+    omega_node); the default 'jacobian' coupling has no such limit (the CD integrates the macro-step impedance);
+  - rigid: the penalty joint's force is linear in the CD state and integrated implicitly by the CD
+    (``coupling.ImpedanceForce``): no stability limit (its accuracy rule is the model's);
+  - the cables' own highest modes are resolved by their internal sub-steps (chosen from the highest eigenvalue per
+    macro step): not a limit of the macro step;
+  - each vehicle's RK4 on the 3-DOF point mass: the eigenvalues lambda of d(dv/dt)/dv at its initial state (the
+    aerodynamic damping of speed and flight path; no short period: the attitude is commanded), RK4 is stable for
+    dt |lambda| <= ``RK4_LIMIT``.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .errors import ScenarioError
+
+__all__ = ['RK4_LIMIT', 'STEP_TOL', 'StabilityLimit', 'stability_limits', 'check_macro_step', 'check_ground',
+           'vehicle_rate_radps']
+
+# RK4's stability region reaches 2.785 on the negative real axis and 2.828 on the imaginary axis; 2.0 keeps a
+# margin for the complex eigenvalues in between (the same bound as modal_beam.RK4_IMAG_LIMIT).
+RK4_LIMIT = 2.0
+# A macro step equal to a limit (the scenarios' 10 ms at the modal-beam joint rule) is admissible: relative
+# round-off of the limit's arithmetic.
+STEP_TOL = 1e-9
+# Finite-difference step of the velocity Jacobian [m/s] (the accelerations are smooth on this scale: table
+# interpolation in Mach is linear over 0.1 Mach ~ 30 m/s).
+_FD_STEP_MPS = 1e-3
+
+
+class StabilityLimit:
+    """One limit of the macro step: ``name`` (what limits it), ``max_dt_s`` (inf: none), ``note`` (the rule)."""
+
+    def __init__(self, name: str, max_dt_s: float, note: str, key: str = ''):
+        self.name, self.max_dt_s, self.note, self.key = name, float(max_dt_s), note, key
+
+    def __repr__(self) -> str:
+        return f'StabilityLimit({self.name!r}, {self.max_dt_s:.6g} s)'
+
+
+def vehicle_rate_radps(model: Any, x0: np.ndarray, command: Any, env: Any) -> float:
+    """max |lambda| [1/s] of d(dv/dt)/dv at x0 (central differences; the vehicle alone, no cable force)."""
+    from .dynamics import state_derivative
+    x0 = np.asarray(x0, dtype=float)
+    jac = np.empty((3, 3))
+    for i in range(3):
+        xp, xm = x0.copy(), x0.copy()
+        xp[3 + i] += _FD_STEP_MPS
+        xm[3 + i] -= _FD_STEP_MPS
+        jac[:, i] = (state_derivative(0.0, xp, model, command, env)[3:]
+                     - state_derivative(0.0, xm, model, command, env)[3:]) / (2.0 * _FD_STEP_MPS)
+    return float(np.max(np.abs(np.linalg.eigvals(jac))))
+
+
+def stability_limits(assembly: Any) -> list[StabilityLimit]:
+    """Every macro-step limit of an assembled scenario (see the module docstring)."""
+    from .config import CableModelKind
+    out: list[StabilityLimit] = []
+    cmds = assembly.initial_commands()
+    for name, v in assembly.vehicles.items():
+        if v.model is None:
+            continue
+        lam = vehicle_rate_radps(v.model, v.placed(), cmds[name], assembly.environment)
+        out.append(StabilityLimit(f'{name} RK4 on its aerodynamic damping rate (|lambda| = {lam:.4g} 1/s, '
+                                  f'dt |lambda| <= {RK4_LIMIT:g})', RK4_LIMIT / lam if lam > 0 else math.inf,
+                                  'vehicle', f'vehicles.{name}'))
+    cab = assembly.cable
+    if cab is not None:
+        spec = assembly.scenario.cable
+        m_cd = assembly.vehicles[assembly.cable_link[1]].model.mass_kg
+        if spec.model == CableModelKind.MODAL_BEAM:
+            from .cable.modal_beam import COUPLING_NUMBER
+            k = float(cab.joint_stiffness_Npm)
+            w = math.sqrt(k / m_cd)
+            out.append(StabilityLimit(
+                f'modal-beam ball-joint exchange sqrt(k/m_CD) dt <= {COUPLING_NUMBER:g} (k = {k:.6g} N/m, m_CD = '
+                f'{m_cd:g} kg; or set cable.options.modal_beam.joint_stiffness_Npm to m_CD ({COUPLING_NUMBER:g}/dt)^2 '
+                f'= {m_cd * (COUPLING_NUMBER / assembly.dt_s) ** 2:.6g})', COUPLING_NUMBER / w,
+                'cable', 'cable.options.modal_beam.joint_stiffness_Npm'))
+        elif spec.model == CableModelKind.LUMPED_MASS:
+            dt_max = float(getattr(cab, 'max_macro_step_s', math.inf))
+            out.append(StabilityLimit(f'lumped-mass {getattr(cab, "coupling", "")} coupling exchange '
+                                      f'(max_coupling_number / omega_node)', dt_max, 'cable', 'cable'))
+    return out
+
+
+def check_macro_step(assembly: Any) -> list[StabilityLimit]:
+    """ScenarioError (one line: the limit's name and the largest admissible macro step) if the macro step exceeds
+    any limit; returns the limits otherwise."""
+    lims = stability_limits(assembly)
+    dt = assembly.dt_s
+    bad = [lim for lim in lims if dt > lim.max_dt_s * (1.0 + STEP_TOL)]
+    if bad:
+        worst = min(bad, key=lambda lim: lim.max_dt_s)
+        allowed = min(lim.max_dt_s for lim in lims)
+        raise ScenarioError(f'{assembly.scenario.source}: macro_step_s: {dt:g} s exceeds the stability limit of the '
+                            f'{worst.name}: largest admissible macro step {allowed:.6g} s')
+    return lims
+
+
+def check_ground(assembly: Any, ground_alt_m: float | None = None) -> None:
+    """ScenarioError if a vehicle or a cable point is below the ground at t = 0."""
+    from .monitors import GROUND_ALT_M
+    g0 = GROUND_ALT_M if ground_alt_m is None else float(ground_alt_m)
+    env = assembly.environment
+    src = assembly.scenario.source
+    for name, v in assembly.vehicles.items():
+        alt = float(env.local_frame(np.asarray(v.placed()[:3], dtype=float).reshape(1, 3))[2][0])
+        if alt < g0:
+            where = 'placed by the cable' if v.spec.initial is not None and str(v.spec.initial.kind) == 'cable' \
+                else 'initial'
+            raise ScenarioError(f'{src}: vehicles.{name}.initial: {name} starts {g0 - alt:.4g} m below the ground '
+                                f'(height {alt:.6g} m, {where}); raise the scenario\'s altitudes')
+    if assembly.cable is not None and assembly.ends0 is not None:
+        pts = np.asarray(assembly.cable.interpolation_points_ecef(assembly.ends0), dtype=float).reshape(-1, 3)
+        alt = np.asarray(env.local_frame(pts)[2], dtype=float)
+        i = int(np.argmin(alt))
+        if alt[i] < g0:
+            raise ScenarioError(f'{src}: cable: cable point {i} of {pts.shape[0]} starts {g0 - alt[i]:.4g} m below '
+                                f'the ground (height {alt[i]:.6g} m); raise the aircraft')
