@@ -206,8 +206,12 @@ def test_rigid_and_lumped_mass_have_no_exchange_limit_and_the_vehicles_limit_hol
         b = assemble(load_scenario('study1_ac_cd', [f'cable.model={model}']))
         lims = stability_limits(b)
         assert all(math.isinf(lim.max_dt_s) for lim in lims if lim.note == 'cable')
-    # a vehicle's own RK4 limit: the CD diving at 8 km/s near the ground damps its speed at |lambda| ~ rho V S CD / m
+    # a vehicle's own RK4 limit against the closed form: with alpha commanded the lift does not depend on the
+    # cross-flow velocity, and beyond the table's last Mach (CD clamped) the speed perturbation decays at
+    # d(D/m)/dV = rho V S CD / m (drag ~ V^2): the CD diving at 8 km/s at 1 km, rho = 1.1117 kg/m^3, CD = 0.17
     cd = load_vehicle('cd')
     from iac_core.stability import vehicle_rate_radps
     lam = vehicle_rate_radps(cd, _geodetic_x(1000.0, 8000.0, -90.0), GliderCommand(0.0), _env())
-    assert lam > 100.0 and RK4_LIMIT / lam < 0.02
+    rho = float(_env().sample(_geodetic_x(1000.0, 0.0, 0.0)[:3]).density_kgpm3[0])
+    assert lam == pytest.approx(rho * 8000.0 * 2.0 * 0.17 / 135.0, rel=1e-3)     # gravity terms ~1e-6 of it
+    assert RK4_LIMIT / lam == pytest.approx(0.089, rel=0.01)                   # 89 ms: beyond 10 ms, not binding
