@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from iac_core.constants import OMEGA_EARTH_RADPS
+from iac_core.constants import NS_PER_S, OMEGA_EARTH_RADPS
 from iac_core.monitors import EnergyBalance, attachment_velocity, collect_warnings, energy_summary
 from iac_core.monitors import cable_potential_J as _potential
 
@@ -373,7 +373,7 @@ def energy_residual(bag, cable='cable'):
     iC = np.searchsorted(C.t_ns, t_ns)
     iA = np.searchsorted(A.t_ns, t_ns)
     iD = np.searchsorted(D.t_ns, t_ns)
-    t = t_ns.astype(float) * 1e-9
+    t = t_ns / NS_PER_S            # as the participants' t_s = t_ns / NS_PER_S (the same rounding)
     f_ac = F.vec('force_on_aircraft')[iF]
     f_cd = F.vec('force_on_device')[iF]
     v_ac = A.vec('velocity_ecef')[iA]
@@ -385,7 +385,8 @@ def energy_residual(bag, cable='cable'):
         Cbe = np.asarray(A['dcm_body_from_ecef'], dtype=float)[iA].reshape(-1, 3, 3)
         w_b = A.vec('angular_rate_body')[iA]
         v_ac = np.stack([attachment_velocity(v_ac[i], Cbe[i], w_b[i], off) for i in range(t.size)])
-    p_in = -(np.einsum('ij,ij->i', f_ac, v_ac) + np.einsum('ij,ij->i', f_cd, v_cd))
+    # per step as the online balance computes it (same operations, so the same bits)
+    p_in = np.array([-(float(np.dot(f_ac[i], v_ac[i])) + float(np.dot(f_cd[i], v_cd[i]))) for i in range(t.size)])
     e_mech = np.asarray(C['kinetic_energy'], float)[iC] + np.asarray(C['strain_energy'], float)[iC]
     mass = float((cab.get('params') or {}).get('mass_kg', 500.0))
     rot = (scen.get('environment') or {}).get('earth_rotation', True)

@@ -14,9 +14,10 @@
     (``coupling.ImpedanceForce``): no stability limit (its accuracy rule is the model's);
   - the cables' own highest modes are resolved by their internal sub-steps (chosen from the highest eigenvalue per
     macro step): not a limit of the macro step;
-  - each vehicle's RK4 on the 3-DOF point mass: the eigenvalues lambda of d(dv/dt)/dv at its initial state (the
-    aerodynamic damping of speed and flight path; no short period: the attitude is commanded), RK4 is stable for
-    dt |lambda| <= ``RK4_LIMIT``.
+  - each vehicle's RK4 on the 3-DOF point mass: its aerodynamic damping rate lambda at the initial state
+    (:func:`vehicle_rate_radps`: speed and, for the aircraft, flight path; no short period: the attitude is
+    commanded), RK4 is stable for dt |lambda| <= ``RK4_LIMIT``. (The rate changes with the flight: a dive into
+    dense air raises it; the run's validity monitors flag what the flight reaches.)
 """
 from __future__ import annotations
 
@@ -39,6 +40,7 @@ STEP_TOL = 1e-9
 # Finite-difference step of the velocity Jacobian [m/s] (the accelerations are smooth on this scale: table
 # interpolation in Mach is linear over 0.1 Mach ~ 30 m/s).
 _FD_STEP_MPS = 1e-3
+_FD_ALPHA_RAD = 1e-4       # lift slope: within one 1-deg table cell (the polar is linear in alpha there)
 
 
 class StabilityLimit:
@@ -52,17 +54,36 @@ class StabilityLimit:
 
 
 def vehicle_rate_radps(model: Any, x0: np.ndarray, command: Any, env: Any) -> float:
-    """max |lambda| [1/s] of d(dv/dt)/dv at x0 (central differences; the vehicle alone, no cable force)."""
-    from .dynamics import state_derivative
+    """The aerodynamic damping rate [1/s] of a 3-DOF point mass at x0 (the vehicle alone, no cable force):
+
+    * speed: lambda_V = -d(a . e_v)/dV along the air-relative velocity e_v (central difference; drag ~ V^2 gives
+      2 D / (m V), at a clamped Mach rho V S CD / m);
+    * flight path, for an aircraft (its attitude is commanded, so alpha follows the flight path): lambda_a =
+      rho V S dCL/dalpha / (2 m) (the table's lift slope at the current alpha and Mach); a glider's alpha is commanded,
+      its lift does not depend on the cross-flow velocity (only the lift's direction turns with the path).
+    A Jacobian over all three velocity components is not used: at vertical flight the wind frame's bank reference
+    (the vertical plane) is undefined and finite differences across it are not a rate."""
+    from .dynamics import state_derivative, vehicle_outputs
     x0 = np.asarray(x0, dtype=float)
-    jac = np.empty((3, 3))
-    for i in range(3):
-        xp, xm = x0.copy(), x0.copy()
-        xp[3 + i] += _FD_STEP_MPS
-        xm[3 + i] -= _FD_STEP_MPS
-        jac[:, i] = (state_derivative(0.0, xp, model, command, env)[3:]
-                     - state_derivative(0.0, xm, model, command, env)[3:]) / (2.0 * _FD_STEP_MPS)
-    return float(np.max(np.abs(np.linalg.eigvals(jac))))
+    es = env.sample(x0[:3])
+    v_air = x0[3:] - np.asarray(es.wind_ecef_mps[0], dtype=float)
+    speed = float(np.linalg.norm(v_air))
+    if speed <= 0.0:
+        return 0.0
+    e_v = v_air / speed
+    xp, xm = x0.copy(), x0.copy()
+    xp[3:] += _FD_STEP_MPS * e_v
+    xm[3:] -= _FD_STEP_MPS * e_v
+    lam_v = -float((state_derivative(0.0, xp, model, command, env)[3:]
+                    - state_derivative(0.0, xm, model, command, env)[3:]) @ e_v) / (2.0 * _FD_STEP_MPS)
+    lam = abs(lam_v)
+    if model.kind == 'aircraft':
+        o = vehicle_outputs(0.0, x0, model, command, env)
+        da = _FD_ALPHA_RAD
+        cl = [model.aero.coefficients(o.alpha_rad + s * da, o.mach, o.beta_rad).CL for s in (1.0, -1.0)]
+        cla = abs(cl[0] - cl[1]) / (2.0 * da)
+        lam = max(lam, float(o.density_kgpm3) * speed * model.reference_area_m2 * cla / (2.0 * model.mass_kg))
+    return lam
 
 
 def stability_limits(assembly: Any) -> list[StabilityLimit]:
