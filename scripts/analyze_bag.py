@@ -86,8 +86,12 @@ def main(argv=None):
         print(f'  min LV-CD distance {d["min_m"]:.2f} m at t = {d["t_s"]:.2f} s')
     er = s.get('energy_residual')
     if er:
-        print(f'  cable energy residual {er["final_residual_J"]:.4g} J at the end '
-              f'(max |.| {er["relative_max_abs_residual"]:.3g} of the energy scale)')
+        rel = er.get('max_relative_residual')
+        rel_txt = f'{rel:.3g}' if rel is not None else 'n/a'
+        diss = 'in' if er.get('dissipation_included') else 'NOT in'
+        print(f'  cable energy balance W_in - dE - W_drag - W_damp (dE incl. the potential): '
+              f'{er["final_residual_J"]:.4g} J at the end, max |.| / throughput {rel_txt} '
+              f'(throughput {er["final_throughput_J"]:.4g} J; dissipation {diss} the bag)')
     print(f'  figures: {", ".join(s.get("figures", [])) or "none"}')
     print(f'  summary: {out / "summary.json"}  timeseries: {out / "timeseries.csv"}')
     return 0

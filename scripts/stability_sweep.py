@@ -13,7 +13,6 @@ Prints one line per run: macro step, exit status, max tension [N], max CD speed 
 """
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile

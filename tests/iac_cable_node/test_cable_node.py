@@ -17,5 +17,5 @@ def test_cable_node_constructs_from_its_config(tmp_path):
     with node_from_config(cable_node.make_participant, 'cable', files['cable']) as node:
         assert declared(node) == {'config_file': str(files['cable'])}
         assert endpoints(node) == (['/ac/state', '/cd/state', '/env/sample'],
-                                   ['/cable/env_request', '/cable/force', '/cable/state'])
+                                   ['/cable/env_request', '/cable/force', '/cable/state', '/cable/status'])
         assert np.array_equal(node.core.cable.get_state(), np.array(cfg.state0)) and node.core.model == 'modal_beam'

@@ -4,7 +4,6 @@ flag before: the user law that drove the AC past stall, the broken coupling of a
 8,000 m/s dive; and the healthy studies, which must report nothing."""
 import math
 
-import pytest
 from lockstep_emulation import emulate
 
 from iac_core.monitors import ENERGY_RESIDUAL_MAX, energy_summary

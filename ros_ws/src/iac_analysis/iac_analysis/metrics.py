@@ -347,8 +347,7 @@ def energy_residual(bag, cable='cable'):
       with F_ac, F_cd the cable's forces on the vehicles (``/cable/force``), v_cd the CD's ground velocity and
       v_att the AC attachment point's velocity ``v_ac + C_be^T (omega_b x r_att_b)``;
     * the cable's energy change ``dE = d(T + V + U)``: kinetic T and strain V (incl. the joint spring) from
-      ``/cable/state``, U the gravitational + centrifugal potential of its mass (``potential_energy``, or from the
-      points for older bags);
+      ``/cable/state``, U the gravitational + centrifugal potential of its mass at the recorded points;
     * the dissipation the model reports, ``W_drag = int drag_dissipation dt``, ``W_damp = int damping_dissipation
       dt`` (``/cable/state``; bags without these fields: 0 and ``dissipation_included`` false);
     * ``residual(t) = W_in - dE - W_drag - W_damp``: the energy the partitioned coupling created (< 0: lost);
@@ -392,12 +391,10 @@ def energy_residual(bag, cable='cable'):
     rot = (scen.get('environment') or {}).get('earth_rotation', True)
     omega = OMEGA_EARTH_RADPS if rot else 0.0
     pts = C.get('points_ecef')
-    u_rec = np.asarray(C['potential_energy'], float)[iC] if 'potential_energy' in C.columns else None
-    if u_rec is not None and np.all(np.isfinite(u_rec)):
-        u, pot_included = u_rec, True
-    else:
-        pot_included = isinstance(pts, np.ndarray) and pts.ndim == 2 and pts.shape[1] >= 3
-        u = cable_potential_J(pts[iC], mass, omega) if pot_included else np.zeros(t.size)
+    pot_included = isinstance(pts, np.ndarray) and pts.ndim == 2 and pts.shape[1] >= 3
+    # per step from the points, the call the online balance makes (the recorded potential_energy is that value; a
+    # writer that leaves the field unset records 0, so the points are the source)
+    u = (np.array([float(_potential(pts[i], mass, omega)) for i in iC]) if pot_included else np.zeros(t.size))
     diss = all(k in C.columns for k in ('drag_dissipation', 'damping_dissipation'))
     drag = np.asarray(C['drag_dissipation'], float)[iC] if diss else np.zeros(t.size)
     damp = np.asarray(C['damping_dissipation'], float)[iC] if diss else np.zeros(t.size)

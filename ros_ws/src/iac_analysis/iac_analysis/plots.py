@@ -30,7 +30,7 @@ FIGURES = {  # file name -> content (docs/results.md lists the same)
                      ' runs with an LV-CD distance)',
     'vehicles.png': 'every vehicle: altitude, ground speed, flight-path angle, azimuth',
     'trajectory.png': 'local tangent plane (ENU) top and side views of every vehicle (and cable snapshots)',
-    'energy_residual.png': 'cable coupling energy balance: work in, cable energy change, residual',
+    'energy_residual.png': 'cable energy balance: work in, energy change, drag and damping dissipation, residual',
 }
 
 
@@ -252,8 +252,11 @@ def plot_energy(bag, exc, out_dir, er=None):
     fig, ax = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
     ax[0].plot(er['t_s'], er['w_in_J'] * 1e-3, label='work done on the cable by the vehicles W_in')
     ax[0].plot(er['t_s'], er['delta_e_J'] * 1e-3, '--', label='cable energy change dE (kinetic+strain+potential)')
+    if 'w_drag_J' in er:
+        ax[0].plot(er['t_s'], er['w_drag_J'] * 1e-3, ':', label='drag dissipation W_drag')
+        ax[0].plot(er['t_s'], er['w_damp_J'] * 1e-3, ':', label='damping dissipation W_damp')
     ax[0].set_ylabel('energy [kJ]')
-    ax[1].plot(er['t_s'], er['residual_J'] * 1e-3, color='tab:red', label='residual W_in - dE')
+    ax[1].plot(er['t_s'], er['residual_J'] * 1e-3, color='tab:red', label='residual W_in - dE - W_drag - W_damp')
     ax[1].set_ylabel('residual [kJ]')
     ax[1].set_xlabel('time t [s]')
     for a in ax:

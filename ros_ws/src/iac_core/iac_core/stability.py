@@ -8,8 +8,9 @@
   - modal beam: the ball joint is exchanged explicitly once per macro step (the CD integrates the joint impedance
     while the beam follows the CD's extrapolated path), bounded only while sqrt(k / m_CD) dt <=
     ``modal_beam.COUPLING_NUMBER`` (0.5; measured: 0.47 bounded, 0.86 grew; docs/cable.md "Modal beam / Coupling");
-  - lumped mass: with the 'instantaneous' coupling its own ``max_macro_step_s`` (max_coupling_number /
-    omega_node); the default 'jacobian' coupling has no such limit (the CD integrates the macro-step impedance);
+  - lumped mass: the end segment's frequency on the CD, sqrt(k_seg / m_CD) dt <= ``LUMPED_COUPLING_NUMBER``
+    (measured: the default 'jacobian' coupling diverges in study 1 beyond ~3-4); with the 'instantaneous' coupling
+    also its own ``max_macro_step_s`` (max_coupling_number / omega_node);
   - rigid: the penalty joint's force is linear in the CD state and integrated implicitly by the CD
     (``coupling.ImpedanceForce``): no stability limit (its accuracy rule is the model's);
   - the cables' own highest modes are resolved by their internal sub-steps (chosen from the highest eigenvalue per
@@ -28,8 +29,8 @@ import numpy as np
 
 from .errors import ScenarioError
 
-__all__ = ['RK4_LIMIT', 'STEP_TOL', 'StabilityLimit', 'stability_limits', 'check_macro_step', 'check_ground',
-           'vehicle_rate_radps']
+__all__ = ['RK4_LIMIT', 'STEP_TOL', 'LUMPED_COUPLING_NUMBER', 'StabilityLimit', 'stability_limits', 'check_macro_step',
+           'check_ground', 'vehicle_rate_radps']
 
 # RK4's stability region reaches 2.785 on the negative real axis and 2.828 on the imaginary axis; 2.0 keeps a
 # margin for the complex eigenvalues in between (the same bound as modal_beam.RK4_IMAG_LIMIT).
@@ -37,6 +38,11 @@ RK4_LIMIT = 2.0
 # A macro step equal to a limit (the scenarios' 10 ms at the modal-beam joint rule) is admissible: relative
 # round-off of the limit's arithmetic.
 STEP_TOL = 1e-9
+# Lumped mass, 'jacobian' coupling: the CD integrates the macro-step impedance of the end segment implicitly, but the
+# chain's reaction reaches it one step late; measured (study 1, 40 s, 20 segments: k_seg = 2.97e6 N/m on the 135 kg
+# CD, omega = 148 rad/s): bounded at 20 ms (omega dt = 2.97), diverged at 27.5 ms (4.08) and beyond. 2.0 keeps a
+# 1.5x margin below the last bounded value (docs/verification.md, "Stability limit of the macro step").
+LUMPED_COUPLING_NUMBER = 2.0
 # Finite-difference step of the velocity Jacobian [m/s] (the accelerations are smooth on this scale: table
 # interpolation in Mach is linear over 0.1 Mach ~ 30 m/s).
 _FD_STEP_MPS = 1e-3
@@ -113,8 +119,15 @@ def stability_limits(assembly: Any) -> list[StabilityLimit]:
                 'cable', 'cable.options.modal_beam.joint_stiffness_Npm'))
         elif spec.model == CableModelKind.LUMPED_MASS:
             dt_max = float(getattr(cab, 'max_macro_step_s', math.inf))
-            out.append(StabilityLimit(f'lumped-mass {getattr(cab, "coupling", "")} coupling exchange '
-                                      f'(max_coupling_number / omega_node)', dt_max, 'cable', 'cable'))
+            if math.isfinite(dt_max):
+                out.append(StabilityLimit(f'lumped-mass {cab.coupling} coupling exchange (max_coupling_number / '
+                                          f'omega_node)', dt_max, 'cable', 'cable'))
+            k = float(cab.k_seg_Npm)
+            w = math.sqrt(k / m_cd)
+            out.append(StabilityLimit(
+                f'lumped-mass end-segment exchange sqrt(k_seg/m_CD) dt <= {LUMPED_COUPLING_NUMBER:g} (k_seg = EA/l0 = '
+                f'{k:.6g} N/m, m_CD = {m_cd:g} kg; fewer segments raise it)', LUMPED_COUPLING_NUMBER / w, 'cable',
+                'cable.options.lumped_mass.n_segments'))
     return out
 
 
@@ -147,8 +160,8 @@ def check_ground(assembly: Any, ground_alt_m: float | None = None) -> None:
                                 f'(height {alt:.6g} m, {where}); raise the scenario\'s altitudes')
     if assembly.cable is not None and assembly.ends0 is not None:
         pts = np.asarray(assembly.cable.interpolation_points_ecef(assembly.ends0), dtype=float).reshape(-1, 3)
-        alt = np.asarray(env.local_frame(pts)[2], dtype=float)
-        i = int(np.argmin(alt))
-        if alt[i] < g0:
-            raise ScenarioError(f'{src}: cable: cable point {i} of {pts.shape[0]} starts {g0 - alt[i]:.4g} m below '
-                                f'the ground (height {alt[i]:.6g} m); raise the aircraft')
+        alts = np.asarray(env.local_frame(pts)[2], dtype=float)
+        i = int(np.argmin(alts))
+        if alts[i] < g0:
+            raise ScenarioError(f'{src}: cable: cable point {i} of {pts.shape[0]} starts {g0 - alts[i]:.4g} m below '
+                                f'the ground (height {alts[i]:.6g} m); raise the aircraft')
