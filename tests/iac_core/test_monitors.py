@@ -17,7 +17,7 @@ from iac_core.errors import ScenarioError
 from iac_core.monitors import (COMPRESSION_TOL, ENERGY_MIN_THROUGHPUT_J, ENERGY_RESIDUAL_MAX, EnergyBalance,
                                VehicleMonitor, WarningTracker, cable_monitor, collect_warnings, stall_alpha_table,
                                status_entries)
-from iac_core.stability import LUMPED_COUPLING_NUMBER, RK4_LIMIT, stability_limits
+from iac_core.stability import LUMPED_COUPLING_NUMBER, RIGID_COUPLING_NUMBER, RK4_LIMIT, stability_limits
 from iac_core.vehicles import GliderCommand, load_vehicle
 from iac_scenario.loader import Timing, load_scenario
 
@@ -201,19 +201,24 @@ def test_macro_step_beyond_the_joint_limit_is_refused_and_the_default_accepted()
     assert assemble(load_scenario('study2_formation', timing=Timing(50_000_000, None)), check_stability=False)
 
 
-def test_rigid_has_no_exchange_limit_the_lumped_mass_its_end_segment_rule_and_the_vehicles_their_rate():
-    b = assemble(load_scenario('study1_ac_cd', ['cable.model=rigid']))
-    assert not [lim for lim in stability_limits(b) if lim.note == 'cable']      # implicit penalty: no limit
-    # lumped mass: the end segment on the CD, sqrt(k_seg/m_CD) dt <= 2 (measured: bounded at 20 ms, 2.97;
-    # diverged at 27.5 ms, 4.08): 13.5 ms with 20 segments; the default 10 ms accepted, 20 ms refused
-    b = assemble(load_scenario('study1_ac_cd', ['cable.model=lumped_mass']))
-    (lim,) = [lim for lim in stability_limits(b) if lim.note == 'cable']
-    k_seg = b.cable_params.ea_N / 15.0
-    assert lim.max_dt_s == pytest.approx(LUMPED_COUPLING_NUMBER / math.sqrt(k_seg / 135.0))
-    assert 0.013 < lim.max_dt_s < 0.014
-    with pytest.raises(ScenarioError, match=r'lumped-mass end-segment exchange .* largest admissible macro step '
-                                            r'0\.013'):
+def test_cable_exchange_limits_of_every_model_and_the_vehicles_rate():
+    """Measured limits (docs/verification.md; scripts/stability_sweep.py): lumped mass bounded at 20 ms and diverged
+    at 27.5 ms whatever the number of segments -> sqrt(EA/(L m_CD)) dt <= 0.5 (15 ms); rigid bounded at 30 ms,
+    growing at 40 ms -> w_c dt <= 1 (20 ms). Each refuses above its limit and accepts the default 10 ms."""
+    for n in (10, 20, 40):
+        b = assemble(load_scenario('study1_ac_cd', ['cable.model=lumped_mass',
+                                                    f'cable.options.lumped_mass.n_segments={n}']))
+        (lim,) = [lim for lim in stability_limits(b) if lim.note == 'cable']
+        p = b.cable_params
+        assert lim.max_dt_s == pytest.approx(LUMPED_COUPLING_NUMBER / math.sqrt(p.ea_N / p.length_m / 135.0))
+        assert 0.0149 < lim.max_dt_s < 0.0152
+    with pytest.raises(ScenarioError, match=r'lumped-mass axial exchange .* largest admissible macro step 0\.015'):
         assemble(load_scenario('study1_ac_cd', ['cable.model=lumped_mass'], Timing(20_000_000, None)))
+    b = assemble(load_scenario('study1_ac_cd', ['cable.model=rigid']))
+    (lim,) = [lim for lim in stability_limits(b) if lim.note == 'cable']
+    assert lim.max_dt_s == pytest.approx(RIGID_COUPLING_NUMBER / 50.0)
+    with pytest.raises(ScenarioError, match=r'rigid-cable penalty exchange .* largest admissible macro step 0\.02 s'):
+        assemble(load_scenario('study1_ac_cd', ['cable.model=rigid'], Timing(25_000_000, None)))
     # a vehicle's own RK4 limit against the closed form: with alpha commanded the lift does not depend on the
     # cross-flow velocity, and beyond the table's last Mach (CD clamped) the speed perturbation decays at
     # d(D/m)/dV = rho V S CD / m (drag ~ V^2): the CD diving at 8 km/s at 1 km, rho = 1.1117 kg/m^3, CD = 0.17

@@ -8,11 +8,12 @@
   - modal beam: the ball joint is exchanged explicitly once per macro step (the CD integrates the joint impedance
     while the beam follows the CD's extrapolated path), bounded only while sqrt(k / m_CD) dt <=
     ``modal_beam.COUPLING_NUMBER`` (0.5; measured: 0.47 bounded, 0.86 grew; docs/cable.md "Modal beam / Coupling");
-  - lumped mass: the end segment's frequency on the CD, sqrt(k_seg / m_CD) dt <= ``LUMPED_COUPLING_NUMBER``
-    (measured: the default 'jacobian' coupling diverges in study 1 beyond ~3-4); with the 'instantaneous' coupling
-    also its own ``max_macro_step_s`` (max_coupling_number / omega_node);
+  - lumped mass: the CD's axial frequency on the cable, sqrt(EA / (L m_CD)) dt <= ``LUMPED_COUPLING_NUMBER``
+    (measured: independent of the number of segments); with the 'instantaneous' coupling also its own
+    ``max_macro_step_s`` (max_coupling_number / omega_node);
   - rigid: the penalty joint's force is linear in the CD state and integrated implicitly by the CD
-    (``coupling.ImpedanceForce``): no stability limit (its accuracy rule is the model's);
+    (``coupling.ImpedanceForce``), yet the coupled tow diverges once w_c dt exceeds ~2 (measured):
+    w_c dt <= ``RIGID_COUPLING_NUMBER``;
   - the cables' own highest modes are resolved by their internal sub-steps (chosen from the highest eigenvalue per
     macro step): not a limit of the macro step;
   - each vehicle's RK4 on the 3-DOF point mass: its aerodynamic damping rate lambda at the initial state
@@ -29,7 +30,8 @@ import numpy as np
 
 from .errors import ScenarioError
 
-__all__ = ['RK4_LIMIT', 'STEP_TOL', 'LUMPED_COUPLING_NUMBER', 'StabilityLimit', 'stability_limits', 'check_macro_step',
+__all__ = ['RK4_LIMIT', 'STEP_TOL', 'LUMPED_COUPLING_NUMBER', 'RIGID_COUPLING_NUMBER',
+           'StabilityLimit', 'stability_limits', 'check_macro_step',
            'check_ground', 'vehicle_rate_radps']
 
 # RK4's stability region reaches 2.785 on the negative real axis and 2.828 on the imaginary axis; 2.0 keeps a
@@ -38,11 +40,18 @@ RK4_LIMIT = 2.0
 # A macro step equal to a limit (the scenarios' 10 ms at the modal-beam joint rule) is admissible: relative
 # round-off of the limit's arithmetic.
 STEP_TOL = 1e-9
-# Lumped mass, 'jacobian' coupling: the CD integrates the macro-step impedance of the end segment implicitly, but the
-# chain's reaction reaches it one step late; measured (study 1, 40 s, 20 segments: k_seg = 2.97e6 N/m on the 135 kg
-# CD, omega = 148 rad/s): bounded at 20 ms (omega dt = 2.97), diverged at 27.5 ms (4.08) and beyond. 2.0 keeps a
-# 1.5x margin below the last bounded value (docs/verification.md, "Stability limit of the macro step").
-LUMPED_COUPLING_NUMBER = 2.0
+# The tow's exchange limits, measured (docs/verification.md, "Stability limit of the macro step"; study 1 40-100 s and
+# study 2 30 s, `scripts/stability_sweep.py`): every model's coupled run diverges once the CD's axial oscillation on
+# the cable is no longer resolved by the macro step, although each integrates its stiff part implicitly or
+# sub-steps it (the reaction of the rest of the system arrives one step late).
+# * lumped mass ('jacobian' coupling): bounded at 20 ms, diverged at 27.5 ms (study 1, 10 / 20 segments) and 30 ms
+#   (study 2); 40 segments bounded at 20 ms: the limit does not move with the segment stiffness, it is the whole
+#   cable's axial stiffness EA/L = 1.49e5 N/m on the 135 kg CD (33 rad/s: omega dt 0.66 bounded, 0.91 diverged).
+#   0.5 keeps a 1.3x margin below the last bounded value: 15 ms.
+# * rigid (penalty w_c = 50 rad/s): bounded at 30 ms (w_c dt 1.5), growing at 40 ms (2.0), diverged at 100 ms.
+#   1.0 keeps a 1.5x margin: 20 ms.
+LUMPED_COUPLING_NUMBER = 0.5
+RIGID_COUPLING_NUMBER = 1.0
 # Finite-difference step of the velocity Jacobian [m/s] (the accelerations are smooth on this scale: table
 # interpolation in Mach is linear over 0.1 Mach ~ 30 m/s).
 _FD_STEP_MPS = 1e-3
@@ -122,12 +131,17 @@ def stability_limits(assembly: Any) -> list[StabilityLimit]:
             if math.isfinite(dt_max):
                 out.append(StabilityLimit(f'lumped-mass {cab.coupling} coupling exchange (max_coupling_number / '
                                           f'omega_node)', dt_max, 'cable', 'cable'))
-            k = float(cab.k_seg_Npm)
+            k = float(cab.params.ea_N / cab.params.length_m)
             w = math.sqrt(k / m_cd)
             out.append(StabilityLimit(
-                f'lumped-mass end-segment exchange sqrt(k_seg/m_CD) dt <= {LUMPED_COUPLING_NUMBER:g} (k_seg = EA/l0 = '
-                f'{k:.6g} N/m, m_CD = {m_cd:g} kg; fewer segments raise it)', LUMPED_COUPLING_NUMBER / w, 'cable',
-                'cable.options.lumped_mass.n_segments'))
+                f'lumped-mass axial exchange sqrt(EA/(L m_CD)) dt <= {LUMPED_COUPLING_NUMBER:g} (EA/L = {k:.6g} N/m, '
+                f'm_CD = {m_cd:g} kg)', LUMPED_COUPLING_NUMBER / w, 'cable', 'cable'))
+        elif spec.model == CableModelKind.RIGID:
+            w = math.sqrt(float(cab.k_p_Npm) / m_cd)
+            out.append(StabilityLimit(
+                f'rigid-cable penalty exchange w_c dt <= {RIGID_COUPLING_NUMBER:g} (w_c = {w:.6g} rad/s; lower '
+                f'cable.options.rigid.constraint_frequency_radps)', RIGID_COUPLING_NUMBER / w, 'cable',
+                'cable.options.rigid.constraint_frequency_radps'))
     return out
 
 
