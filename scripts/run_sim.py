@@ -287,7 +287,7 @@ def main(argv=None):
                 summary['warnings'] = None
         warns = summary.get('warnings') or []
         eb = summary.get('energy_balance')
-        if eb is not None and not args.no_progress:
+        if eb is not None:
             rel = eb.get('max_relative_residual')
             print(f'run_sim: cable energy balance (W_in - dE - W_drag - W_damp, dE incl. the potential) / throughput: '
                   f'max {rel if rel is not None else float("nan"):.3g} (threshold {eb["threshold"]:g}), final residual '
