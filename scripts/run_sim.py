@@ -289,9 +289,12 @@ def main(argv=None):
         eb = summary.get('energy_balance')
         if eb is not None:
             rel = eb.get('max_relative_residual')
+            judged = (f'max {rel:.3g} (threshold {eb["threshold"]:g})' if rel is not None else
+                      'not judged (the cable model does not report its dissipation)'
+                      if not eb.get('dissipation_reported', True) else 'not judged (throughput below 1e4 J)')
             print(f'run_sim: cable energy balance (W_in - dE - W_drag - W_damp, dE incl. the potential) / throughput: '
-                  f'max {rel if rel is not None else float("nan"):.3g} (threshold {eb["threshold"]:g}), final residual '
-                  f'{eb["final_residual_J"]:.4g} J of {eb["final_throughput_J"]:.4g} J', file=sys.stderr)
+                  f'{judged}, final residual {eb["final_residual_J"]:.4g} J of {eb["final_throughput_J"]:.4g} J',
+                  file=sys.stderr)
         if warns:
             print(f'run_sim: {len(warns)} validity warning(s) (summary.json "warnings"):', file=sys.stderr)
             for w in warns:

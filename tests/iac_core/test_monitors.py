@@ -228,3 +228,18 @@ def test_cable_exchange_limits_of_every_model_and_the_vehicles_rate():
     rho = float(_env().sample(_geodetic_x(1000.0, 0.0, 0.0)[:3]).density_kgpm3[0])
     assert lam == pytest.approx(rho * 8000.0 * 2.0 * 0.17 / 135.0, rel=1e-3)     # gravity terms ~1e-6 of it
     assert RK4_LIMIT / lam == pytest.approx(0.089, rel=0.01)                   # 89 ms: beyond 10 ms, not binding
+
+
+def test_energy_balance_is_not_judged_without_the_models_dissipation():
+    """A model that reports NaN dissipation (CableOutputs: 'NaN = the model does not report it'): reading it as 0
+    would call the drag power a coupling error (study 1 with such a cable: 'residual' 1.03 of the throughput); the
+    balance is kept but not judged, and its summary says so."""
+    from iac_core.monitors import energy_summary
+    t = np.linspace(0.0, 1.0, 101)
+    bal = EnergyBalance()
+    for x in t:
+        rel = bal.add(x, 3.6e5, 0.0, math.nan, math.nan)
+    assert math.isnan(rel) and not bal.complete
+    s = energy_summary(bal.series())
+    assert s['max_relative_residual'] is None and s['final_relative_residual'] is None
+    assert s['dissipation_reported'] is False and s['final_residual_J'] == pytest.approx(3.6e5)

@@ -404,7 +404,7 @@ def energy_residual(bag, cable='cable'):
     out = bal.series()
     out['power_in_W'] = p_in
     summ = energy_summary(out)
-    summ.update({'potential_included': bool(pot_included), 'dissipation_included': bool(diss),
+    summ.update({'potential_included': bool(pot_included), 'dissipation_included': bool(diss and bal.complete),
                  'cable_mass_kg': mass, 'aircraft': ac, 'device': cd})
     out['summary'] = summ
     return out

@@ -257,12 +257,17 @@ class EnergyBalance:
     throughput_J: list = field(default_factory=list)
     _last: tuple | None = None
     _e0: float = math.nan
+    complete: bool = True           # every step reported its drag and damping dissipation (else: not judged)
 
     def add(self, t_s: float, p_in_W: float, energy_J: float, drag_W: float, damp_W: float) -> float:
         """Append the values at t_s; returns the current relative residual |residual| / throughput (NaN while the
         throughput is below ENERGY_MIN_THROUGHPUT_J)."""
-        drag_W = 0.0 if not math.isfinite(drag_W) else float(drag_W)     # NaN: the model does not report it
-        damp_W = 0.0 if not math.isfinite(damp_W) else float(damp_W)
+        if not (math.isfinite(drag_W) and math.isfinite(damp_W)):
+            # NaN: the model does not report its dissipation; the balance cannot close and is not judged (reading
+            # NaN as 0 would call the drag power a coupling error); the integrals go on without it
+            self.complete = False
+        drag_W = float(drag_W) if math.isfinite(drag_W) else 0.0
+        damp_W = float(damp_W) if math.isfinite(damp_W) else 0.0
         if self._last is None:
             self._e0 = float(energy_J)
             vals = (0.0, 0.0, 0.0, 0.0)
@@ -286,21 +291,23 @@ class EnergyBalance:
         return self.w_in_J[-1] - self.delta_e_J[-1] - self.w_drag_J[-1] - self.w_damp_J[-1] if self.t_s else 0.0
 
     def relative(self) -> float:
-        if not self.t_s or self.throughput_J[-1] < ENERGY_MIN_THROUGHPUT_J:
+        if not self.complete or not self.t_s or self.throughput_J[-1] < ENERGY_MIN_THROUGHPUT_J:
             return math.nan
         return abs(self.residual_J) / self.throughput_J[-1]
 
     def series(self) -> dict:
-        a = {k: np.asarray(getattr(self, k), dtype=float) for k in ('t_s', 'w_in_J', 'delta_e_J', 'w_drag_J',
-                                                                   'w_damp_J', 'throughput_J')}
+        a: dict[str, Any] = {k: np.asarray(getattr(self, k), dtype=float)
+                             for k in ('t_s', 'w_in_J', 'delta_e_J', 'w_drag_J', 'w_damp_J', 'throughput_J')}
         a['residual_J'] = a['w_in_J'] - a['delta_e_J'] - a['w_drag_J'] - a['w_damp_J']
+        a['complete'] = self.complete       # False: some step had no dissipation (the ratio is not judged)
         return a
 
 
 def energy_summary(s: dict) -> dict:
     """Key figures of an :meth:`EnergyBalance.series` (the ``energy_residual`` block of summary.json)."""
     res, thr = s['residual_J'], s['throughput_J']
-    ok = thr >= ENERGY_MIN_THROUGHPUT_J
+    complete = bool(s.get('complete', True))
+    ok = (thr >= ENERGY_MIN_THROUGHPUT_J) & complete
     rel = np.where(ok, np.abs(res) / np.where(ok, thr, 1.0), 0.0)
     i = int(np.argmax(rel)) if rel.size else 0
     return {'balance': 'residual = W_in - dE - W_drag - W_damp (dE incl. gravitational + centrifugal potential)',
@@ -309,9 +316,11 @@ def energy_summary(s: dict) -> dict:
             'final_work_in_J': float(s['w_in_J'][-1]), 'final_delta_energy_J': float(s['delta_e_J'][-1]),
             'final_drag_work_J': float(s['w_drag_J'][-1]), 'final_damping_work_J': float(s['w_damp_J'][-1]),
             'final_throughput_J': float(thr[-1]),
-            'final_relative_residual': float(abs(res[-1]) / thr[-1]) if thr[-1] >= ENERGY_MIN_THROUGHPUT_J else None,
-            'max_relative_residual': float(rel[i]) if rel.size else None,
-            'max_relative_residual_t_s': float(s['t_s'][i]) if rel.size else None,
+            'final_relative_residual': (float(abs(res[-1]) / thr[-1]) if complete and thr[-1] >= ENERGY_MIN_THROUGHPUT_J
+                                        else None),
+            'max_relative_residual': float(rel[i]) if rel.size and complete else None,
+            'max_relative_residual_t_s': float(s['t_s'][i]) if rel.size and complete else None,
+            'dissipation_reported': complete,
             'threshold': ENERGY_RESIDUAL_MAX}
 
 
