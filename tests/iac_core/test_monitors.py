@@ -243,3 +243,21 @@ def test_energy_balance_is_not_judged_without_the_models_dissipation():
     s = energy_summary(bal.series())
     assert s['max_relative_residual'] is None and s['final_relative_residual'] is None
     assert s['dissipation_reported'] is False and s['final_residual_J'] == pytest.approx(3.6e5)
+
+
+def test_a_vehicle_whose_rk4_rate_is_absurd_is_refused():
+    """A 1e-300 kg LV (the reliability test's overflowing vehicle) is refused before step 0 by its RK4 limit."""
+    from iac_scenario.loader import scenario_from_text
+    text = """
+name: tiny
+macro_step_s: 0.01
+duration_s: 0.3
+vehicles:
+  lv:
+    type: lv
+    overrides: {mass_kg: 1.0e-300}
+    initial: {lat_deg: 45.0, lon_deg: 10.0, alt_m: 10000.0, speed_mps: 131.0, gamma_deg: -20.0, chi_deg: 90.0}
+    command: {alpha_deg: 18.0, mu_deg: 0.0, beta_deg: 0.0}
+"""
+    with pytest.raises(ScenarioError, match=r'stability limit of the lv RK4 on its aerodynamic damping rate'):
+        assemble(scenario_from_text(text, '<tiny>'))

@@ -79,9 +79,9 @@ def _never_up_case(out):
     return run, {}
 
 
-def _scenario_case(out, dom, raw):
+def _scenario_case(out, dom, raw, *args):
     sf = R.write_scenario(out / 'scenario.yaml', raw)
-    return Run(out / 'out', scenario=sf, duration=None, dom=dom), {}
+    return Run(out / 'out', *args, scenario=sf, duration=None, dom=dom), {}
 
 
 ISO_A = dict(alt_m=3000.0, duration_s=0.5)
@@ -93,8 +93,11 @@ CASES = {
     'bad_commands': lambda out: _scenario_case(out, domain(41), R.lv_only(
         duration_s=0.3, command={'alpha_deg': R.START_ALPHA_DEG, 'mu_deg': 0.0, 'beta_deg': 0.0},
         guidance={'pilot': {'plugin': 'reliability_tools:BadLvCommands', 'controls': ['lv']}})),
+    # past the pre-start check (which refuses this LV: its RK4 rate is 2.7e304 1/s; tests/iac_core/test_monitors.py),
+    # to exercise the runtime's handling of a state that becomes non-finite during the run
     'non_finite': lambda out: _scenario_case(out, domain(42), R.lv_only(duration_s=0.3,
-                                                                        overrides={'mass_kg': 1e-300})),
+                                                                        overrides={'mass_kg': 1e-300}),
+                                             '--no-stability-check'),
     'ground': lambda out: _scenario_case(out, domain(43), R.lv_only(alt_m=30.0, duration_s=5.0)),
     'iso_alone': lambda out: _scenario_case(out, domain(50), R.lv_only(**ISO_A)),
 }
