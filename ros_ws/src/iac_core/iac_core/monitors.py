@@ -27,7 +27,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from .config import USSA76_MIN_ALT_M
-from .constants import EGM96_GM_M3PS2
+from .constants import EGM96_GM_M3PS2, WGS84_A_M, WGS84_B_M
 
 __all__ = ['MonitorWarning', 'WarningTracker', 'VehicleMonitor', 'CableMonitor', 'EnergyBalance', 'stall_alpha_table',
            'cable_potential_J', 'attachment_velocity', 'GROUND_ALT_M', 'COMPRESSION_TOL', 'ENERGY_RESIDUAL_MAX',
@@ -328,15 +328,16 @@ class CableMonitor:
     """The cable's validity monitors and its running energy balance (see the module docstring).
 
     ``params``: the resolved ``CableParams``; ``deflection_limit``: max_deflection_m / L validity limit of the model
-    (``modal_beam.MAX_DEFLECTION_RATIO``; None: the model reports no deflection validity); ``altitude``: a function
-    (N, 3) ECEF points -> (N,) heights above the ground datum (the environment's geodetic or flat-Earth height)."""
+    (``modal_beam.MAX_DEFLECTION_RATIO``; None: the model reports no deflection validity); ``min_height``: a function
+    (N, 3) ECEF points -> the lowest height above the ground datum (the environment's geodetic or flat-Earth height;
+    it may return any value >= the ground when no point is below it, see :func:`cable_monitor`)."""
 
-    def __init__(self, name: str, params: Any, altitude: Any, deflection_limit: float | None = None,
+    def __init__(self, name: str, params: Any, min_height: Any, deflection_limit: float | None = None,
                  omega_radps: float = 0.0, g0_mps2: float = 9.80665, tracker: WarningTracker | None = None,
                  ground_alt_m: float = GROUND_ALT_M):
         self.name = name
         self.params = params
-        self.altitude = altitude
+        self.min_height = min_height
         self.deflection_limit = deflection_limit
         self.omega = float(omega_radps)
         self.tracker = tracker if tracker is not None else WarningTracker()
@@ -370,7 +371,7 @@ class CableMonitor:
                                text=f'tension {tmax:.4g} N on {self.params.area_m2:.4g} m^2'))
         pts = np.asarray(getattr(o, 'points_ecef_m', np.zeros((0, 3))), dtype=float).reshape(-1, 3)
         if pts.shape[0]:
-            alt = float(np.min(self.altitude(pts)))
+            alt = float(self.min_height(pts))
             if alt < self.ground_alt_m:
                 new.append(rec('cable_below_ground', self.name, k, t_s, alt - self.ground_alt_m, 0.0, 'min'))
         if force_on_aircraft_ecef_N is not None:
@@ -409,10 +410,20 @@ def cable_monitor(name: str, kind: str, params: Any, env: Any, tracker: WarningT
         from .cable.modal_beam import MAX_DEFLECTION_RATIO
         deflection_limit = MAX_DEFLECTION_RATIO
 
-    def altitude(pts: np.ndarray) -> np.ndarray:
-        return np.asarray(env.local_frame(pts)[2], dtype=float)
+    round_earth = getattr(env, 'flat_earth_origin', None) is None
+    inv_a2, inv_b2 = 1.0 / WGS84_A_M ** 2, 1.0 / WGS84_B_M ** 2
+
+    def min_height(pts: np.ndarray) -> float:
+        # the ground is the WGS84 ellipsoid: a point is above it exactly when (x^2 + y^2)/a^2 + z^2/b^2 >= 1 (the
+        # ray from the centre meets the surface once), a test 30x cheaper than the geodetic height, computed only
+        # when some point is inside
+        if round_earth and GROUND_ALT_M == 0.0:
+            q = (pts[:, 0] ** 2 + pts[:, 1] ** 2) * inv_a2 + pts[:, 2] ** 2 * inv_b2
+            if float(np.min(q)) >= 1.0:
+                return 0.0
+        return float(np.min(np.asarray(env.local_frame(pts)[2], dtype=float)))
     omega = float(env.omega_ecef_radps[2]) if getattr(env, 'earth_rotation', True) else 0.0
-    return CableMonitor(name, params, altitude, deflection_limit, omega, tracker=tracker)
+    return CableMonitor(name, params, min_height, deflection_limit, omega, tracker=tracker)
 
 
 # ----------------------------------------------------------------------------------------------- status encoding
