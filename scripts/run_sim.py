@@ -184,14 +184,15 @@ def bag_summary(bag_path, vehicle_types, sensor_topics=()):
     return final, dist
 
 
-def run_checks(bag_path, has_cable):
+def run_checks(bag_path, has_cable, with_energy=True):
     """(warnings, energy balance summary or None) of a recorded run: the validity monitors' warnings from the
-    status topics and the cable's energy balance (``iac_analysis.metrics``: ``run_warnings``, ``energy_residual``)."""
+    status topics and the cable's energy balance (``iac_analysis.metrics``: ``run_warnings``, ``energy_residual``;
+    ``with_energy`` false: the warnings only -- a failed run reports fast, its balance is analyze_bag's)."""
     from iac_analysis.bagio import read_bag
     from iac_analysis.metrics import energy_residual, run_warnings
     warnings = run_warnings(bag_path)
     energy = None
-    if has_cable:
+    if has_cable and with_energy:
         bag = read_bag(bag_path, topics=['/cable/force', '/cable/state'] + [f'/{n}/state' for n in has_cable])
         er = energy_residual(bag)
         energy = er['summary'] if er is not None else None
@@ -281,7 +282,8 @@ def main(argv=None):
         if (out / 'bag' / 'metadata.yaml').exists() and r.scenario is not None and 'bag_error' not in summary:
             try:
                 link = list(r.scenario.cable.link) if r.scenario.cable is not None else []
-                summary['warnings'], summary['energy_balance'] = run_checks(out / 'bag', link)
+                summary['warnings'], summary['energy_balance'] = run_checks(out / 'bag', link,
+                                                                            with_energy=res['exit_code'] == 0)
             except Exception as exc:  # noqa: BLE001 -- report, do not hide the run's own status
                 summary['bag_error'] = f'checks: {type(exc).__name__}: {exc}'
                 summary['warnings'] = None
