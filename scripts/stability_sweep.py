@@ -5,7 +5,7 @@
     stability_sweep.py --scenario study1_ac_cd --duration 100 [--set cable.model=lumped_mass] --steps 0.01 0.02 0.05
                        [--bisect N] [--factor 3] [--no-check]
 
-Runs ``run_sim.py --mode single`` per macro step (``--no-check``: with ``--skip-stability-check``, i.e. past the
+Runs ``run_sim.py --mode single`` per macro step (``--no-check``: with ``--no-stability-check``, i.e. past the
 pre-start refusal, to see what would happen) and reads the bag: a run is *unstable* when it fails (non-finite or
 invalid state) or its largest cable tension exceeds ``--factor`` x that of the first (smallest) step. With
 ``--bisect N`` the interval between the largest stable and the smallest unstable step is bisected N times.
@@ -29,7 +29,7 @@ def run_one(args, dt, out):
     for s in args.set:
         cmd += ['--set', s]
     if args.no_check:
-        cmd += ['--skip-stability-check']
+        cmd += ['--no-stability-check']
     p = subprocess.run(cmd, capture_output=True, text=True)
     t_max, v_max = float('nan'), float('nan')
     bag = out / 'bag'
