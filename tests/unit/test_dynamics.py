@@ -16,7 +16,7 @@ from iac_core.aero import ConstantAero
 from iac_core.atmosphere import ConstantAtmosphere
 from iac_core.constants import EGM96_GM_M3PS2, G0_MPS2, OMEGA_EARTH_RADPS
 from iac_core.coupling import ConstantForce, ImpedanceForce
-from iac_core.dynamics import (dcm_body_from_ned, impedance_splitting_step, is_stiff, rk4_step, state_derivative,
+from iac_core.dynamics import (dcm_body_from_ned, impedance_exponential_step, is_stiff, rk4_step, state_derivative,
                                step, vehicle_outputs)
 from iac_core.earth import dcm_ned_from_ecef, ecef_from_geodetic, eci_from_ecef, flight_path_angles
 from iac_core.environment import Environment
@@ -172,13 +172,19 @@ def _oscillator_exact(t, m, k, c, d0, v0):
     return np.exp(-z * wn * t) * (a * math.cos(wd * t) + b * math.sin(wd * t))
 
 
-def test_stiff_impedance_step_stable_and_second_order():
-    """135 kg on K = -3e6 N/m, C = -2e3 N s/m: stable at dt = 20 ms (explicit RK4 is not: omega dt = 2.98 > 2.83),
-    and converges to the exact damped oscillation at 2nd order."""
+# The exponential integrator is exact for the linear impedance part: what remains is the rounding of the 6.4e6 m
+# ECEF coordinates (ulp 9.3e-10 m) accumulated over <= 100 steps
+STIFF_EXACT_TOL_M = 1e-8
+STIFF_EXACT_TOL_MPS = 1e-6     # velocities: the same rounding times omega = 149 rad/s
+
+
+def test_stiff_impedance_step_stable_and_exact():
+    """135 kg on K = -3e6 N/m, C = -2e3 N s/m: stable at dt = 20 ms (explicit RK4 is not: omega dt = 2.98 > 2.83)
+    and, the linear part being integrated exactly, equal to the closed-form damped oscillation at 20 and 10 ms."""
     m, k, c = 135.0, 3e6, 2e3
     env, veh, imp, r_eq, x0 = _oscillator(m, k, c)
     x_imp, x_rk4 = x0.copy(), x0.copy()
-    assert is_stiff(imp, m, 0.02)            # step() takes the implicit branch at 20 ms
+    assert is_stiff(imp, m, 0.02)            # step() takes the exponential branch at 20 ms
     for n in range(100):
         x_imp = step(n * 0.02, 0.02, x_imp, veh, ZERO, env, imp)
     assert np.linalg.norm(x_imp[:3] - r_eq) < np.linalg.norm(x0[:3] - r_eq) + 3.0 / math.sqrt(k / m)
@@ -187,14 +193,65 @@ def test_stiff_impedance_step_stable_and_second_order():
             x_rk4 = rk4_step(n * 0.02, 0.02, x_rk4, veh, ZERO, env, imp)
     t_end = 0.2
     exact = _oscillator_exact(t_end, m, k, c, x0[:3] - r_eq, x0[3:])
-    errs = []
-    for dt in (2e-3, 1e-3, 5e-4):
+    dt_fd = 1e-7
+    exact_v = (_oscillator_exact(t_end + dt_fd, m, k, c, x0[:3] - r_eq, x0[3:])
+               - _oscillator_exact(t_end - dt_fd, m, k, c, x0[:3] - r_eq, x0[3:])) / (2 * dt_fd)
+    for dt in (0.02, 0.01):
         x = x0.copy()
         for n in range(int(round(t_end / dt))):
-            x = impedance_splitting_step(n * dt, dt, x, veh, ZERO, env, imp)
-        errs.append(np.linalg.norm(x[:3] - r_eq - exact))
-    for e1, e2 in zip(errs, errs[1:]):
-        assert IMEX_RATIO_RANGE[0] < e1 / e2 < IMEX_RATIO_RANGE[1], errs
+            x = impedance_exponential_step(n * dt, dt, x, veh, ZERO, env, imp)
+        assert np.linalg.norm(x[:3] - r_eq - exact) < STIFF_EXACT_TOL_M
+        assert np.linalg.norm(x[3:] - exact_v) < STIFF_EXACT_TOL_MPS + 1e-6 * np.linalg.norm(exact_v)
+
+
+def test_exponential_step_exact_for_linear_forcing():
+    """A stiff impedance about an accelerating reference path, with a force ramp f0 + fdot tau and uniform gravity
+    (the forcing q is linear in tau): one exponential step equals the tight DOP853 solution of the same ODE, at
+    20 ms and with K, C not multiples of I."""
+    env = Environment(UniformGravity([0.0, 0.0, -9.8]), VACUUM, earth_rotation=False)
+    m = 135.0
+    veh = point_mass(m, 1.0)
+    kmat = -np.array([[3.4e5, 2e3, 0.0], [1e3, 2e4, 5e2], [0.0, 0.0, 8e3]])
+    cmat = -np.array([[5e3, 0.0, 1e2], [0.0, 1.4e4, 0.0], [3e2, 0.0, 2e3]])
+    r0 = np.array([6.4e6, 1.0e5, -2.0e4])
+    v0, a0 = np.array([10.0, 250.0, -3.0]), np.array([0.3, -0.5, 0.2])
+    imp = ImpedanceForce(np.array([-2900.0, 400.0, 1300.0]), kmat, cmat, r0, v0, a0, np.array([150.0, -80.0, 40.0]))
+    x0 = np.concatenate((r0 + np.array([0.01, -0.02, 0.005]), v0 + np.array([0.05, 0.0, -0.02])))
+    dt = 0.02
+    assert is_stiff(imp, m, dt)
+
+    def rhs(tau, e):       # in the deviation from the reference path (ECEF magnitudes would add rounding noise)
+        f = imp.f0_ecef_N + imp.fdot_ecef_Nps * tau + kmat @ e[:3] + cmat @ e[3:]
+        return np.concatenate((e[3:], f / m + np.array([0.0, 0.0, -9.8]) - a0))
+    e1 = solve_ivp(rhs, (0.0, dt), x0 - np.concatenate((r0, v0)), method='DOP853', rtol=1e-13, atol=1e-15).y[:, -1]
+    ref = np.concatenate(imp.reference(dt)) + e1
+    x1 = step(0.0, dt, x0, veh, ZERO, env, imp)
+    assert np.linalg.norm(x1[:3] - ref[:3]) < STIFF_EXACT_TOL_M
+    assert np.linalg.norm(x1[3:] - ref[3:]) < STIFF_EXACT_TOL_MPS
+
+
+def test_expm_matches_scipy():
+    """The propagator's matrix exponential (Pade [7/7], scaling and squaring, balanced) against scipy's expm on
+    random stiff and soft impedances and steps (a second implementation): 1e-12 of the largest entry of each block
+    (Higham's bound for the [7/7] approximant is unit roundoff times the conditioning)."""
+    from scipy.linalg import expm
+    from iac_core import dynamics
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        m = 10.0 ** rng.uniform(1, 3)
+        kmat = -np.diag(10.0 ** rng.uniform(0, 6.5, 3)) + rng.normal(size=(3, 3)) * 10.0 ** rng.uniform(0, 3)
+        cmat = -np.diag(10.0 ** rng.uniform(-1, 4.5, 3)) + rng.normal(size=(3, 3)) * 10.0 ** rng.uniform(-1, 2)
+        dt = 10.0 ** rng.uniform(-3, -1.3)
+        phi, p1, p2 = dynamics.impedance_propagator(kmat, cmat, m, dt)
+        big = np.zeros((12, 12))
+        big[0:3, 3:6] = dt * np.eye(3)
+        big[3:6, 0:3] = dt / m * kmat
+        big[3:6, 3:6] = dt / m * cmat
+        big[3:6, 6:9] = dt * np.eye(3)
+        big[6:9, 9:12] = np.eye(3)
+        e = expm(big)
+        for ours, theirs in ((phi, e[:6, :6]), (p1, e[:6, 6:9]), (p2, e[:6, 9:12])):
+            assert np.abs(ours - theirs).max() <= 1e-12 * np.abs(theirs).max()
 
 
 def test_impedance_with_zero_stiffness_equals_rk4():
@@ -286,8 +343,8 @@ def test_bad_command_and_state_raise_typed_errors():
     assert o.command_saturated and o.alpha_rad == pytest.approx(math.radians(20.0))
 
 
-def test_splitting_with_aero_and_gravity_converges_second_order():
-    """The full splitting (stiff impedance + real CD aero + rotating central gravity) against fine RK4 on the same
+def test_exponential_step_with_aero_and_gravity_converges_second_order():
+    """The exponential integrator (stiff impedance + real CD aero + rotating central gravity) against fine RK4 on the same
     continuous force f = f0 + K (r - R0 - V0 t) + C (v - V0) (the per-step ImpedanceForce re-anchored at each t_k)."""
     env = Environment(CentralGravity(), AIR12)
     veh = load_vehicle('cd')
@@ -300,7 +357,7 @@ def test_splitting_with_aero_and_gravity_converges_second_order():
     cmd = GliderCommand(0.05, 0.2)
     t_end = 0.1
     # reference: classical RK4 at dt = 1e-4 s (omega dt = 0.015: RK4 error ~ (omega dt)^4 ~ 5e-8 relative, far below
-    # the splitting errors ~1e-5 m compared here); solve_ivp needs ~10x longer for the same accuracy here
+    # the integrator's errors ~1e-5 m compared here); solve_ivp needs ~10x longer for the same accuracy here
     ref = x0.copy()
     dt_ref = 1e-4
     for n in range(int(round(t_end / dt_ref))):
@@ -310,7 +367,7 @@ def test_splitting_with_aero_and_gravity_converges_second_order():
         x = x0.copy()
         for n in range(int(round(t_end / dt))):
             imp = ImpedanceForce(f0, kmat, cmat, r0 + v0 * n * dt, v0)
-            x = impedance_splitting_step(n * dt, dt, x, veh, cmd, env, imp)
+            x = impedance_exponential_step(n * dt, dt, x, veh, cmd, env, imp)
         errs.append(np.linalg.norm(x[:3] - ref[:3]))
     for e1, e2 in zip(errs, errs[1:]):
         assert IMEX_RATIO_RANGE[0] < e1 / e2 < IMEX_RATIO_RANGE[1], errs

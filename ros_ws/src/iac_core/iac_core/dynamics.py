@@ -28,14 +28,22 @@ Load factors: ``n = (F_aero + F_thrust + F_ext) / (m g0)`` (the specific force o
 Integration
 * ``rk4_step``: classical fixed-step RK4; the external force is ``f_ext(tau, x)`` with tau = t - t_step_start.
 * ``step``: RK4, unless ``f_ext`` is an ``ImpedanceForce`` that is stiff for the step
-  (``|K|/m dt^2 > STIFF_LIMIT`` or ``|C|/m dt > STIFF_LIMIT``, Frobenius norms; explicit RK4's stability bound on an oscillator is
-  omega dt < 2.83, i.e. K/m dt^2 < 8, and its accuracy degrades well before): then a Strang splitting
-  ``S(dt/2) N(dt) S(dt/2)`` is used, with
-  S = the linear impedance sub-system ``r' = v, v' = (K r + C v + c(tau)) / m`` advanced by the trapezoidal rule
-  (A-stable, 2nd order, exact for the linear drift; Hairer & Wanner, Solving ODEs II, sec. IV.3), and
-  N = the non-stiff part ``r' = 0, v' = (F_aero + F_thrust) / m + g - 2 w x v`` advanced by RK4.
-  Strang splitting of two 2nd-order-or-better solvers is 2nd order (Hairer, Lubich & Wanner, Geometric Numerical
-  Integration, sec. II.5); the scheme stays stable for any K < 0 because S is A-stable and N is non-stiff.
+  (``|K|/m dt^2 > STIFF_LIMIT`` or ``|C|/m dt > STIFF_LIMIT``, Frobenius norms; explicit RK4's stability bound on an
+  oscillator is omega dt < 2.83, i.e. K/m dt^2 < 8, and its accuracy degrades well before): then the exponential
+  integrator ``impedance_exponential_step`` is used. In the deviation from the impedance's reference path,
+  e = [r - r_ref(tau), v - v_ref(tau)], the equations are
+
+      e' = A e + [0; q(tau)],   A = [[0, I], [K/m, C/m]],   q = (f0 + fdot tau + N(r, v)) / m - a0,
+
+  N = F_aero + F_thrust + m (g - 2 w x v) the non-stiff rest. The linear part is integrated exactly (the matrix
+  exponential and the phi functions phi_1, phi_2 of A dt, from one exponential of an augmented 12x12 matrix),
+  q by the second-order exponential Runge-Kutta scheme ETD2RK (Cox & Matthews 2002, J. Comput. Phys. 176; Hochbruck
+  & Ostermann 2010, Acta Numerica 19): q0 at the step start, q1 at the predicted end state, q linear in tau between
+  them. Exact for any stiffness when q is linear in tau (a CD on a steady tow keeps its exact deviation from the
+  cable tip), second order in the non-stiff forces, stable for any K, C whose linear system is stable. (It replaced
+  a Strang splitting S(dt/2) N(dt) S(dt/2), whose stiff sub-steps S ran without the non-stiff forces that balance
+  the impedance: at every step boundary the CD moved relative to the cable tip, 0.06-0.09 m/s at 20 ms, and a
+  stiff interface turned that into a 10-16 % force error.)
 """
 import math
 from dataclasses import dataclass, fields
@@ -332,10 +340,13 @@ def _env_point_function(env):
     return point
 
 
-def _accel_function(vehicle, cmd, env, f_ext):
+def _accel_function(vehicle, cmd, env, f_ext, added_mass_kg=0.0):
     """acc(tau, x) -> (ax, ay, az) [m/s^2] for a state x of 6 Python floats at stage time tau, with the per-step
     constants (mass, rotation rate, the force code with an aircraft's C_body_from_ned, the environment access, the
-    external force's form) resolved once. ``cmd`` must already be validated and saturated."""
+    external force's form) resolved once. ``cmd`` must already be validated and saturated. ``added_mass_kg``: a
+    mass riding on the vehicle whose inertia (only) the external force leaves out (module docstring)."""
+    if added_mass_kg:
+        return _accel_function_added_mass(vehicle, cmd, env, f_ext, added_mass_kg)
     m = vehicle.mass_kg
     w2 = 2.0 * float(env.omega_ecef_radps[2])
     point = _env_point_function(env)
@@ -358,6 +369,28 @@ def _accel_function(vehicle, cmd, env, f_ext):
     return acc
 
 
+def _accel_function_added_mass(vehicle, cmd, env, f_ext, added_mass_kg):
+    """``_accel_function`` with a riding mass: (m + m_a) a = F_aero + F_thrust + m (g - 2 w x v) + F_ext."""
+    m = vehicle.mass_kg
+    mt = m + added_mass_kg
+    share = m / mt
+    w2 = 2.0 * float(env.omega_ecef_radps[2])
+    point = _env_point_function(env)
+    force = _force_function(vehicle, cmd)
+    ext = _ext_force_function(f_ext)
+
+    def acc(tau, x):
+        rho, a_s, wind, c_ne, g = point(x[:3])
+        v = x[3:]
+        f = force(v, rho, a_s, wind, c_ne)
+        fe = None if ext is None else ext(tau, x)
+        if fe is None:
+            fe = (0.0, 0.0, 0.0)
+        return ((f[0] + fe[0]) / mt + share * (g[0] + w2 * v[1]), (f[1] + fe[1]) / mt + share * (g[1] - w2 * v[0]),
+                (f[2] + fe[2]) / mt + share * g[2])
+    return acc
+
+
 def _accel(x, vehicle, cmd, env, f_ext, tau):
     return np.array(_accel_function(vehicle, cmd, env, f_ext)(tau, np.asarray(x, dtype=float).tolist()))
 
@@ -367,13 +400,15 @@ def prepare_command(vehicle, command):
     return vehicle.saturate_command(command)
 
 
-def state_derivative(t, x, vehicle, command, env, f_ext=None, tau=0.0):
-    """dx/dt (6,) at time t. ``f_ext``: None, a (3,) force [N] in ECEF, or a callable f(tau, x).
+def state_derivative(t, x, vehicle, command, env, f_ext=None, tau=0.0, added_mass_kg=0.0):
+    """dx/dt (6,) at time t. ``f_ext``: None, a (3,) force [N] in ECEF, or a callable f(tau, x); ``added_mass_kg``
+    as in ``step``.
 
     The command is validated and saturated to the vehicle limits here (CommandError if non-finite)."""
     cmd, _ = vehicle.saturate_command(command)
     x = np.asarray(x, dtype=float)
-    return np.concatenate((x[3:], _accel(x, vehicle, cmd, env, f_ext, tau)))
+    acc = _accel_function(vehicle, cmd, env, f_ext, _check_added_mass(added_mass_kg, vehicle))(tau, x.tolist())
+    return np.concatenate((x[3:], np.array(acc)))
 
 
 def _check_state(x, vehicle, t):
@@ -388,9 +423,9 @@ def _axpy(a, h, k):
     return [ai + h * ki for ai, ki in zip(a, k)]
 
 
-def _rk4(t, dt, x, vehicle, cmd, env, f_ext):
+def _rk4(t, dt, x, vehicle, cmd, env, f_ext, added_mass_kg=0.0):
     """Classical RK4 on Python floats (x: (6,) array; returns a (6,) array); ``cmd`` already validated."""
-    acc = _accel_function(vehicle, cmd, env, f_ext)
+    acc = _accel_function(vehicle, cmd, env, f_ext, added_mass_kg)
     x0 = x.tolist()
     r0, v0 = x0[:3], x0[3:]
     h2 = 0.5 * dt
@@ -410,19 +445,30 @@ def _rk4(t, dt, x, vehicle, cmd, env, f_ext):
                      zip(x0, k1r + list(k1v), k2r + list(k2v), k3r + list(k3v), k4r + list(k4v))])
 
 
-def _checked_step(stepper, t, dt, x, vehicle, command, env, f_ext):
-    """stepper(t, dt, x, vehicle, saturated command, env, f_ext) with the state checked before and after."""
+def _checked_step(stepper, t, dt, x, vehicle, command, env, f_ext, added_mass_kg=0.0):
+    """stepper(t, dt, x, vehicle, saturated command, env, f_ext, added mass) with the state checked before and
+    after."""
     cmd, _ = vehicle.saturate_command(command)
     x = np.asarray(x, dtype=float)
     _check_state(x, vehicle, t)
-    x_new = stepper(t, dt, x, vehicle, cmd, env, f_ext)
+    added_mass_kg = _check_added_mass(added_mass_kg, vehicle)
+    x_new = stepper(t, dt, x, vehicle, cmd, env, f_ext, added_mass_kg)
     _check_state(x_new, vehicle, t + dt)
     return x_new
 
 
-def rk4_step(t, dt, x, vehicle, command, env, f_ext=None):
+def rk4_step(t, dt, x, vehicle, command, env, f_ext=None, added_mass_kg=0.0):
     """One classical RK4 step of length dt from (t, x); f_ext(tau, x) sees tau = 0, dt/2, dt."""
-    return _checked_step(_rk4, t, dt, x, vehicle, command, env, f_ext)
+    return _checked_step(_rk4, t, dt, x, vehicle, command, env, f_ext, added_mass_kg)
+
+
+def _check_added_mass(added_mass_kg, vehicle):
+    if added_mass_kg == 0.0:
+        return 0.0
+    if not (isinstance(added_mass_kg, (int, float, np.floating, np.integer)) and math.isfinite(added_mass_kg)
+            and added_mass_kg >= 0.0):
+        raise StateError(f'vehicle {vehicle.name}: added_mass_kg must be a finite number >= 0, got {added_mass_kg!r}')
+    return float(added_mass_kg)
 
 
 def is_stiff(f_ext, mass_kg, dt):
@@ -435,66 +481,118 @@ def is_stiff(f_ext, mass_kg, dt):
     return k / mass_kg * dt * dt > STIFF_LIMIT or c / mass_kg * dt > STIFF_LIMIT
 
 
-def _splitting_step(t, dt, x, vehicle, cmd, env, imp):
-    """Strang splitting S(dt/2) N(dt) S(dt/2) (module docstring); ``cmd`` already validated."""
-    m = vehicle.mass_kg
-    kmat = np.asarray(imp.stiffness_Npm, dtype=float)
-    cmat = np.asarray(imp.damping_Nspm, dtype=float)
-    r0 = x[:3].copy()
+# Pade [7/7] approximant of exp and the 1-norm below which it is accurate to double precision (Higham 2005, SIAM J.
+# Matrix Anal. Appl. 26, table 2.3: theta_7); larger norms are scaled by 2^-s and squared s times
+_PADE7 = (17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0)
+_THETA7 = 0.9504178996162932
+_PROPAGATORS = {}          # (K, C, m, dt) -> (Phi, P1, P2): rigid joints have the same impedance every step
+_PROPAGATORS_MAX = 16
 
-    def c_of(tau):
-        r_ref, v_ref = imp.reference(tau)
-        return imp.f0_ecef_N + imp.fdot_ecef_Nps * tau + kmat @ (r0 - r_ref) - cmat @ v_ref
 
-    h = 0.5 * dt                               # each S sub-step is dt/2
-    amat = np.zeros((6, 6))
-    amat[:3, 3:] = np.eye(3)
-    amat[3:, :3] = kmat / m
-    amat[3:, 3:] = cmat / m
-    eye = np.eye(6)
-    m_minus_inv = np.linalg.inv(eye - 0.5 * h * amat)
-    m_plus = eye + 0.5 * h * amat
-    c0, c1, c2 = c_of(0.0), c_of(h), c_of(dt)
+def _expm(a):
+    """exp(a) of a small square matrix: scaling and squaring with the [7/7] Pade approximant (Higham 2005); tested
+    against ``scipy.linalg.expm`` (~1e-14), at a fraction of its per-call cost for 12x12."""
+    norm = float(np.abs(a).sum(axis=0).max())
+    s = max(0, int(math.ceil(math.log2(norm / _THETA7)))) if norm > _THETA7 else 0
+    x = a / 2.0 ** s if s else a
+    b = _PADE7
+    x2 = x @ x
+    x4 = x2 @ x2
+    x6 = x4 @ x2
+    eye = np.eye(a.shape[0])
+    u = x @ (b[7] * x6 + b[5] * x4 + b[3] * x2 + b[1] * eye)
+    v = b[6] * x6 + b[4] * x4 + b[2] * x2 + b[0] * eye
+    e = np.linalg.solve(v - u, v + u)
+    for _ in range(s):
+        e = e @ e
+    return e
 
-    def s_step(z, ca, cb):
-        rhs = m_plus @ z
-        rhs[3:] += 0.5 * h * (ca + cb) / m
-        return m_minus_inv @ rhs
 
-    z = np.concatenate((np.zeros(3), x[3:]))
-    z = s_step(z, c0, c1)
-    # N: r frozen at r0 + z[:3]; v' = non-stiff acceleration (one environment sample), RK4 in v
-    r_mid = r0 + z[:3]
-    rho, a_s, wind, c_ne, g = _env_point_function(env)(r_mid.tolist())
-    w2 = 2.0 * float(env.omega_ecef_radps[2])
+def impedance_propagator(stiffness_Npm, damping_Nspm, mass_kg, dt):
+    """(Phi, P1, P2) of the deviation system e' = A e + [0; s0 + s1 tau] over dt (module docstring):
+    e(dt) = Phi e(0) + P1 s0 + P2 (dt s1), with Phi = exp(A dt) (6, 6), P1 = dt phi_1(A dt) E_v and
+    P2 = dt phi_2(A dt) E_v (6, 3), E_v = [0; I]. One exponential of [[A dt, dt E_v, 0], [0, 0, I], [0, 0, 0]]
+    (its first block row is [exp(A dt), dt phi_1 E_v, dt phi_2 E_v]). Cached per (K, C, m, dt)."""
+    k = np.asarray(stiffness_Npm, dtype=float).reshape(3, 3)
+    c = np.asarray(damping_Nspm, dtype=float).reshape(3, 3)
+    key = (k.tobytes(), c.tobytes(), float(mass_kg), float(dt))
+    hit = _PROPAGATORS.get(key)
+    if hit is not None:
+        return hit
+    # balanced: D^-1 B D with D = diag(1, w, w, w) per 3-block, w = sqrt(|K|/m) + |C|/m (the fastest rate), so
+    # that the blocks dt w, dt K/(m w) are O(omega dt) and few squarings are needed; exp(B) = D exp(D^-1 B D) D^-1
+    w = math.sqrt(float(np.abs(k).sum(axis=0).max()) / mass_kg) + float(np.abs(c).sum(axis=0).max()) / mass_kg
+    w = w if w > 0.0 else 1.0
+    big = np.zeros((12, 12))
+    big[0:3, 3:6] = (dt * w) * np.eye(3)
+    big[3:6, 0:3] = (dt / (mass_kg * w)) * k
+    big[3:6, 3:6] = (dt / mass_kg) * c
+    big[3:6, 6:9] = dt * np.eye(3)
+    big[6:9, 9:12] = np.eye(3)
+    e = _expm(big)
+    e[:3, 3:] /= w              # D exp(.) D^-1: entry (i, j) times d_i / d_j
+    e[3:, :3] *= w
+    out = (np.ascontiguousarray(e[:6, :6]), np.ascontiguousarray(e[:6, 6:9]), np.ascontiguousarray(e[:6, 9:12]))
+    if not all(math.isfinite(float(a.sum())) for a in out):
+        raise StateError(f'impedance propagator is not finite (K = {k.tolist()}, C = {c.tolist()}, m = {mass_kg}, '
+                         f'dt = {dt})')
+    for a in out:
+        a.setflags(write=False)
+    if len(_PROPAGATORS) >= _PROPAGATORS_MAX:
+        _PROPAGATORS.clear()
+    _PROPAGATORS[key] = out
+    return out
+
+
+def _exponential_step(t, dt, x, vehicle, cmd, env, imp, added_mass_kg=0.0):
+    """ETD2RK step of the deviation from the impedance's reference path (module docstring); ``cmd`` validated.
+    With a riding mass m_a: (m + m_a) a = N + f, N = F_aero + F_thrust + m (g - 2 w x v)."""
+    mv = vehicle.mass_kg
+    m = mv + added_mass_kg
+    phi, p1, p2 = impedance_propagator(imp.stiffness_Npm, imp.damping_Nspm, m, dt)
+    f0 = np.asarray(imp.f0_ecef_N, dtype=float).reshape(3).tolist()
+    fdot = np.asarray(imp.fdot_ecef_Nps, dtype=float).reshape(3).tolist()
+    a0 = np.asarray(imp.a0_ecef_mps2, dtype=float).reshape(3).tolist()
+    point = _env_point_function(env)
     force = _force_function(vehicle, cmd)
+    w2 = 2.0 * float(env.omega_ecef_radps[2])
+    share = mv / m
 
-    def acc(vl):
+    def q(tau, xs):
+        """(f0 + fdot tau + N(r, v)) / m - a0 at the state xs (6 floats)."""
+        rho, a_s, wind, c_ne, g = point(xs[:3])
+        vl = xs[3:]
         f = force(vl, rho, a_s, wind, c_ne)
-        return (f[0] / m + g[0] + w2 * vl[1], f[1] / m + g[1] - w2 * vl[0], f[2] / m + g[2])
+        return np.array(((f0[0] + fdot[0] * tau + f[0]) / m + share * (g[0] + w2 * vl[1]) - a0[0],
+                         (f0[1] + fdot[1] * tau + f[1]) / m + share * (g[1] - w2 * vl[0]) - a0[1],
+                         (f0[2] + fdot[2] * tau + f[2]) / m + share * g[2] - a0[2]))
 
-    v = z[3:].tolist()
-    k1 = acc(v)
-    k2 = acc(_axpy(v, 0.5 * dt, k1))
-    k3 = acc(_axpy(v, 0.5 * dt, k2))
-    k4 = acc(_axpy(v, dt, k3))
-    s6 = dt / 6.0
-    z[3:] = [vi + s6 * (a + 2.0 * (b + c) + d) for vi, a, b, c, d in zip(v, k1, k2, k3, k4)]
-    z = s_step(z, c1, c2)
-    return np.concatenate((r0 + z[:3], z[3:]))
+    r_ref0, v_ref0 = imp.reference(0.0)
+    r_ref1, v_ref1 = imp.reference(dt)
+    x_ref1 = np.concatenate((r_ref1, v_ref1))
+    e0 = x - np.concatenate((r_ref0, v_ref0))
+    q0 = q(0.0, x.tolist())
+    base = phi @ e0 + p1 @ q0
+    x_pred = x_ref1 + (base + p2 @ ((dt / m) * np.array(fdot)))      # N held at its start value
+    q1 = q(dt, x_pred.tolist())
+    return x_ref1 + (base + p2 @ (q1 - q0))
 
 
-def impedance_splitting_step(t, dt, x, vehicle, command, env, impedance):
-    """One step with the ImpedanceForce's linear part integrated implicitly (whatever its stiffness)."""
+def impedance_exponential_step(t, dt, x, vehicle, command, env, impedance, added_mass_kg=0.0):
+    """One step with the ImpedanceForce's linear part integrated exactly (whatever its stiffness; ETD2RK, see the
+    module docstring)."""
     if not isinstance(impedance, ImpedanceForce):
-        raise StateError(f'vehicle {vehicle.name}: impedance_splitting_step needs an ImpedanceForce, got {type(impedance).__name__}')
-    return _checked_step(_splitting_step, t, dt, x, vehicle, command, env, impedance)
+        raise StateError(f'vehicle {vehicle.name}: impedance_exponential_step needs an ImpedanceForce, '
+                         f'got {type(impedance).__name__}')
+    return _checked_step(_exponential_step, t, dt, x, vehicle, command, env, impedance, added_mass_kg)
 
 
-def step(t, dt, x, vehicle, command, env, f_ext=None):
-    """Advance one vehicle by dt: RK4, or the implicit-impedance splitting for a stiff ImpedanceForce."""
-    stepper = _splitting_step if is_stiff(f_ext, vehicle.mass_kg, dt) else _rk4
-    return _checked_step(stepper, t, dt, x, vehicle, command, env, f_ext)
+def step(t, dt, x, vehicle, command, env, f_ext=None, added_mass_kg=0.0):
+    """Advance one vehicle by dt: RK4, or the exponential integrator for a stiff ImpedanceForce. ``added_mass_kg``:
+    a mass that rides on the vehicle (a cable's ``end_masses_kg``), whose weight and drag are in ``f_ext`` but whose
+    inertia is not: the vehicle is integrated with m + m_a (module docstring)."""
+    stepper = _exponential_step if is_stiff(f_ext, vehicle.mass_kg + added_mass_kg, dt) else _rk4
+    return _checked_step(stepper, t, dt, x, vehicle, command, env, f_ext, added_mass_kg)
 
 
 @dataclass
@@ -579,8 +677,11 @@ def _env_output_values(env, r):
             es.gravity_ecef_mps2[0].tolist())
 
 
-def vehicle_outputs(t, x, vehicle, command, env, f_ext_ecef_N=None):
-    """All outputs of one vehicle (``VehicleOutputs``); ``f_ext_ecef_N``: the external force acting now [N].
+def vehicle_outputs(t, x, vehicle, command, env, f_ext_ecef_N=None, added_mass_kg=0.0):
+    """All outputs of one vehicle (``VehicleOutputs``); ``f_ext_ecef_N``: the external force acting now [N];
+    ``added_mass_kg``: a riding mass whose inertia the force leaves out (as in ``step``): the acceleration is
+    (F + f_ext + m (g - 2 w x v)) / (m + m_a), and the reported external force (and the load factors) use the force
+    the body itself feels, f_ext - m_a a.
 
     Scalar code on Python floats (the 3-vectors and 3x3 frames of one vehicle); arrays are built for the record."""
     cmd, saturated = vehicle.saturate_command(command)
@@ -592,8 +693,14 @@ def vehicle_outputs(t, x, vehicle, command, env, f_ext_ecef_N=None):
     fe = [0.0, 0.0, 0.0] if f_ext_ecef_N is None else np.asarray(f_ext_ecef_N, dtype=float).reshape(3).tolist()
     m = vehicle.mass_kg
     wv = _cross(np.asarray(env.omega_ecef_radps, dtype=float).tolist(), v)
+    m_a = _check_added_mass(added_mass_kg, vehicle)
+    if m_a:
+        mt = m + m_a
+        acc = [(f[i] + fe[i]) / mt + (m / mt) * (g[i] - 2.0 * wv[i]) for i in range(3)]
+        fe = [fe[i] - m_a * acc[i] for i in range(3)]
     ft = [f[0] + fe[0], f[1] + fe[1], f[2] + fe[2]]
-    acc = [ft[i] / m + g[i] - 2.0 * wv[i] for i in range(3)]
+    if not m_a:
+        acc = [ft[i] / m + g[i] - 2.0 * wv[i] for i in range(3)]
     # geocentric latitude and radius (earth.geocentric_from_ecef); ellipsoid radius there
     rad = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
     lat_gc = math.atan2(r[2], math.hypot(r[0], r[1]))
