@@ -2,9 +2,10 @@
 point-mass capturing device integrated with the cable's step/impedance contract.
 
 The CD integrator is test-local on purpose (independent of vehicles/dynamics): over one macro step it
-integrates m dv/dt = F_imp(tau, r, v) + F_ext(r, v) + m g with the impedance force of
+integrates (m + m_a) dv/dt = F_imp(tau, r, v) + F_ext(r, v) + m g with the impedance force of
 ``iac_core.coupling.ImpedanceForce`` (f0 + fdot tau + K (r - r_ref) + C (v - v_ref)), using ``n_inner``
-trapezoidal sub-steps that are implicit in the linear (stiff) impedance part and explicit in F_ext.
+trapezoidal sub-steps that are implicit in the linear (stiff) impedance part and explicit in F_ext; m_a is the
+cable's mass riding on the CD (``CableModel.end_masses_kg[1]``), whose weight is in F_imp but not its inertia.
 """
 import numpy as np
 
@@ -44,14 +45,16 @@ def aircraft(t=0.0, v_ned=(0.0, 0.0, 0.0), r0=R0, c_body_from_ned=np.eye(3), ome
 class PointMassDevice:
     """A point-mass CD integrated with the cable impedance over each macro step (see module docstring)."""
 
-    def __init__(self, mass_kg, r_ecef_m, v_ecef_mps, g_ecef_mps2, f_ext=None, n_inner=1, scheme='trapezoid'):
+    def __init__(self, mass_kg, r_ecef_m, v_ecef_mps, g_ecef_mps2, f_ext=None, n_inner=1, scheme='trapezoid',
+                 added_mass_kg=0.0):
         self.scheme = scheme
-        self.m = float(mass_kg)
+        self.m_body = float(mass_kg)
+        self.m = self.m_body + float(added_mass_kg)       # the inertia integrated
         self.r = np.array(r_ecef_m, dtype=float)
         self.v = np.array(v_ecef_mps, dtype=float)
         self.g = np.asarray(g_ecef_mps2, dtype=float)
         self.f_ext = f_ext or (lambda r, v: np.zeros(3))
-        self.a = self.g + self.f_ext(self.r, self.v) / self.m
+        self.a = self.g * (self.m_body / self.m) + self.f_ext(self.r, self.v) / self.m
         self.n_inner = n_inner
 
     def end(self):
@@ -61,14 +64,14 @@ class PointMassDevice:
         """Integrate over [t, t+dt] with the cable result ``res`` (CableStepResult from ends with end())."""
         imp = ImpedanceForce(res.force_on_device_ecef_N, res.stiffness_device_Npm, res.damping_device_Nspm,
                              self.r.copy(), self.v.copy(), self.a.copy(), res.force_rate_device_ecef_Nps)
-        k, c, m = imp.stiffness_Npm, imp.damping_Nspm, self.m
+        k, c, m, mg = imp.stiffness_Npm, imp.damping_Nspm, self.m, self.m_body * self.g
         h = dt / self.n_inner
         r, v = self.r.copy(), self.v.copy()
         eye = np.eye(3)
         for j in range(self.n_inner):
             tau = j * h
-            f0 = imp(tau, np.concatenate((r, v))) + self.f_ext(r, v) + m * self.g
-            a1 = imp.affine_part(tau + h) + self.f_ext(r, v) + m * self.g   # explicit F_ext
+            f0 = imp(tau, np.concatenate((r, v))) + self.f_ext(r, v) + mg
+            a1 = imp.affine_part(tau + h) + self.f_ext(r, v) + mg   # explicit F_ext
             if self.scheme == 'trapezoid':
                 lhs = m * eye - 0.5 * h * c - 0.25 * h * h * k
                 rhs = m * v + 0.5 * h * f0 + 0.5 * h * (a1 + k @ (r + 0.5 * h * v))
@@ -79,7 +82,7 @@ class PointMassDevice:
                 r = r + h * v1
             v = v1
         self.r, self.v = r, v
-        self.a = (imp(dt, np.concatenate((r, v))) + self.f_ext(r, v)) / m + self.g
+        self.a = (imp(dt, np.concatenate((r, v))) + self.f_ext(r, v) + mg) / m
         self.last_force = imp(dt, np.concatenate((r, v)))
 
 

@@ -184,7 +184,7 @@ def test_towed_equilibrium_bad_input():
 
 
 @pytest.mark.parametrize('kw', [{'coupling': 'psychic'}, {'jacobian_every': 0}, {'drag_update': 'never'},
-                                {'substep_safety': 1.5}, {'max_coupling_number': -1.0}, {'device_mass_kg': 0.0}])
+                                {'substep_safety': 1.5}, {'max_coupling_number': -1.0}])
 def test_bad_lumped_options(kw):
     with pytest.raises(ConfigError):
         LumpedMassCable(CableParams(), 10, **kw)

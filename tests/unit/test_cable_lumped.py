@@ -43,8 +43,9 @@ def _towed_run(params, cable_g, device_weight_n, n_seg=20, t_end=30.0, dt=0.02, 
         vr = v - wind
         return -kd * np.linalg.norm(vr) * vr + ned((0.0, 0.0, device_weight_n)) - c_extra * v
 
-    dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), np.zeros(3), f_ext)
     cab = LumpedMassCable(params, n_seg)
+    dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), np.zeros(3), f_ext,
+                          added_mass_kg=cab.end_masses_kg[1])
     cab.initialize(CableEnds(ac, dev.end()), env)
     hist = []
     n_steps = int(round(t_end / dt))
@@ -106,24 +107,57 @@ def test_dynamic_settle_agrees_with_static_solver_heavy_cable():
     assert t_cd == pytest.approx(eq.tension_device_N, rel=SETTLE_VS_STATIC_TOL)
 
 
-def test_equilibrium_initialization_is_static():
-    """initialize(mode='equilibrium') puts the nodes on the static shape: with the CD held at the static
-    device offset, the interior nodes barely move over 1 s (residual accelerations from the discretization)."""
+# The relaxed start (lumped_static): Newton to 1e-5 N in attachment coordinates; evaluated by the model in ECEF
+# the nodal forces carry the rounding of 6.4e6 m coordinates times EA/l0 (1e-9 m x 3e6 N/m = 3e-3 N on 25 kg:
+# measured max 9e-5 m/s^2 at N = 20); bound 1e-3 m/s^2. The CD's pull equals the statics' device pull to
+# 6e-4 N (bound 1e-2 N).
+RELAXED_ACCEL_TOL_MPS2 = 1e-3
+RELAXED_PULL_TOL_N = 1e-2
+# Held 1 s at 20 ms with the CD kept at the returned end: the chain stays (measured drift 2e-6 m); bound 1 mm,
+# against ~0.05 m for nodes on the continuous shape (and 61 m/s^2 accelerations in study 1)
+RELAXED_DRIFT_TOL_M = 1e-3
+
+
+def test_equilibrium_initialization_is_the_chains_own_static_solution():
+    """initialize(mode='equilibrium') relaxes the discrete chain to its own equilibrium (weight, drag, the
+    statics' device pull) and returns the DeviceEnd of its end node: at t = 0 every interior node is at rest
+    (derivative) and the force on the CD is the statics' pull; stepped with the CD held there, the chain stays."""
+    from iac_core.cable.statics import device_pull_ecef_N, equilibrium_plane
     params = CableParams(phi_rad=0.2)
     env = flat_env(RHO_12KM, g=G0, wind_ned=(-V_TOW, 0.0, 0.0))
     ac = aircraft()
     eq = towed_equilibrium(V_TOW, RHO_12KM, DEVICE_DRAG_N, DEVICE_WEIGHT_N, params, gravity_mps2=G0)
     r_att = cable_frame(params, ac)[0]
     r_cd = r_att + ned((-eq.device_behind_m, 0.0, eq.device_below_m))
-    ends = CableEnds(ac, DeviceEnd(r_cd, np.zeros(3)))
     cab = LumpedMassCable(params, 20)
-    cab.initialize(ends, env, mode='equilibrium', device_drag_N=DEVICE_DRAG_N, device_weight_N=DEVICE_WEIGHT_N)
+    dev = cab.initialize(CableEnds(ac, DeviceEnd(r_cd, np.zeros(3))), env, mode='equilibrium',
+                         device_drag_N=DEVICE_DRAG_N, device_weight_N=DEVICE_WEIGHT_N)
+    assert isinstance(dev, DeviceEnd)
+    assert np.linalg.norm(dev.r_ecef_m - r_cd) < 0.05            # m: the discrete chain's end, near the statics'
+    ends = CableEnds(ac, dev)
     y0 = cab.get_state()
+    dy, ef = cab.derivative(0.0, y0, ends, env)
+    assert np.abs(dy[y0.size // 2:]).max() < RELAXED_ACCEL_TOL_MPS2
+    pull = device_pull_ecef_N(eq, equilibrium_plane(r_att, ac.v_ecef_mps, env))
+    assert np.linalg.norm(ef.force_on_device_ecef_N - pull) < RELAXED_PULL_TOL_N
     for k in range(50):
         res = cab.step(0.02 * k, 0.02, ends, env)
     drift = np.abs(cab.get_state()[:y0.size // 2] - y0[:y0.size // 2]).max()
-    assert drift < 0.05           # m, vs 300 m of cable (a straight start would sag by tens of metres)
-    assert res.outputs.tension_aircraft_N == pytest.approx(eq.tension_aircraft_N, rel=1e-2)
+    assert drift < RELAXED_DRIFT_TOL_M
+    assert res.outputs.tension_aircraft_N == pytest.approx(eq.tension_aircraft_N, rel=1e-3)
+
+
+def test_equilibrium_initialization_refuses_a_slack_chain():
+    """No towed equilibrium without tension: a clear RangeError, not a silent shape."""
+    from iac_core.errors import IacError
+    params = CableParams(phi_rad=0.2)
+    env = flat_env(RHO_12KM, g=0.0, wind_ned=(-V_TOW, 0.0, 0.0))
+    ac = aircraft()
+    cab = LumpedMassCable(params, 10)
+    r_att = cable_frame(params, ac)[0]
+    with pytest.raises(IacError, match='slack|tension|no load'):
+        cab.initialize(CableEnds(ac, DeviceEnd(r_att, np.zeros(3))), env, mode='equilibrium', device_drag_N=0.0,
+                       device_weight_N=0.0)
 
 
 def test_pendulum_period():
@@ -138,8 +172,9 @@ def test_pendulum_period():
     env = flat_env(0.0, g=G0)
     ac = aircraft()
     r_att, _, c_ce = cable_frame(params, ac)
-    dev = PointMassDevice(m_cd, r_att + length * c_ce[0], np.zeros(3), ned((0.0, 0.0, G0)))
     cab = LumpedMassCable(params, 4)
+    dev = PointMassDevice(m_cd, r_att + length * c_ce[0], np.zeros(3), ned((0.0, 0.0, G0)),
+                          added_mass_kg=cab.end_masses_kg[1])
     cab.initialize(CableEnds(ac, dev.end()), env)
     t_hist, x_hist = [], []
     run_coupled(cab, dev, env, 0.02, 700, lambda t: ac,
@@ -164,9 +199,10 @@ def test_hanging_cable_static_stretch(n_seg, dt, t_end):
     env = flat_env(0.0, g=G0)
     ac = aircraft()
     r_att, _, c_ce = cable_frame(params, ac)
-    dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), ned((0.0, 0.0, G0)),
-                          f_ext=lambda r, v: -8000.0 * v, n_inner=4)   # test-only damper (zero at rest)
     cab = LumpedMassCable(params, n_seg)
+    dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), ned((0.0, 0.0, G0)),
+                          f_ext=lambda r, v: -8000.0 * v, n_inner=4,     # test-only damper (zero at rest)
+                          added_mass_kg=cab.end_masses_kg[1])
     cab.initialize(CableEnds(ac, dev.end()), env)
     run_coupled(cab, dev, env, dt, int(round(t_end / dt)), lambda t: ac)
     stretch = np.linalg.norm(dev.r - r_att) - params.length_m
@@ -174,8 +210,8 @@ def test_hanging_cable_static_stretch(n_seg, dt, t_end):
 
 
 def _energy(cab, dev, r_att, g_ecef):
-    """Cable kinetic + strain + potential of the interior nodes + CD kinetic + potential (the CD carries the
-    weight of the end half segment)."""
+    """Cable kinetic + strain + potential of the interior nodes + CD kinetic + potential (the end half segment
+    rides on the CD: its inertia is in the CD's integrated mass dev.m, its weight in the cable's force)."""
     y = cab.get_state()
     k = y.size // 2
     r, v = y[:k].reshape(-1, 3), y[k:].reshape(-1, 3)
@@ -183,7 +219,7 @@ def _energy(cab, dev, r_att, g_ecef):
     l = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     strain = 0.5 * cab.k_seg_Npm * np.sum(np.maximum(l - cab.l0_m, 0.0) ** 2)
     kin = 0.5 * cab.m_node_kg * np.sum(v * v) + 0.5 * dev.m * dev.v @ dev.v
-    pot = -cab.m_node_kg * np.sum(r @ g_ecef) - (dev.m + cab.node_mass_kg[-1]) * (dev.r @ g_ecef)
+    pot = -cab.m_node_kg * np.sum(r @ g_ecef) - (dev.m_body + cab.node_mass_kg[-1]) * (dev.r @ g_ecef)
     return kin + strain + pot, kin
 
 
@@ -203,8 +239,9 @@ def _swing(dt, t_end, n_seg, damping_ratio, coupling='jacobian'):
     g_ecef = ned((0.0, 0.0, G0))
     ac = aircraft()
     r_att, _, c_ce = cable_frame(params, ac)
-    dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), g_ecef)
     cab = LumpedMassCable(params, n_seg, coupling=coupling)
+    dev = PointMassDevice(135.0, r_att + params.length_m * c_ce[0], np.zeros(3), g_ecef,
+                          added_mass_kg=cab.end_masses_kg[1])
     cab.initialize(CableEnds(ac, dev.end()), env)
     e0, _ = _energy(cab, dev, r_att, g_ecef)
     es, ks = [], []
@@ -266,9 +303,9 @@ def test_jacobian_coupling_at_20ms_matches_small_step_reference():
     def run(dt, coupling):
         ac0 = aircraft(v_ned=(V_TOW, 0.0, 0.0))
         r_att = cable_frame(params, ac0)[0]
-        dev = PointMassDevice(135.0, r_att + ned((-eq.device_behind_m, 0.0, eq.device_below_m)), v_ac,
-                              ned((0.0, 0.0, G0)), f_ext)
         cab = LumpedMassCable(params, 20, coupling=coupling)
+        dev = PointMassDevice(135.0, r_att + ned((-eq.device_behind_m, 0.0, eq.device_below_m)), v_ac,
+                              ned((0.0, 0.0, G0)), f_ext, added_mass_kg=cab.end_masses_kg[1])
         cab.initialize(CableEnds(ac0, dev.end()), env, mode='equilibrium', equilibrium=eq)
         hist = {}
 
@@ -350,7 +387,7 @@ def test_derivative_and_step_agree():
     ac = aircraft()
     r_att, _, c_ce = cable_frame(params, ac)
     ends = CableEnds(ac, DeviceEnd(r_att + 300.2 * c_ce[0], np.zeros(3)))   # taut: a smooth right-hand side
-    cab = LumpedMassCable(params, 10, device_mass_kg=None, drag_update='substep', substep_safety=0.1)
+    cab = LumpedMassCable(params, 10, drag_update='substep', substep_safety=0.1)
     cab.initialize(ends, env)
     y0 = cab.get_state()
     sol = solve_ivp(lambda t, y: cab.derivative(t, y, ends, env)[0], (0.0, 0.1), y0, method='DOP853',
@@ -398,7 +435,7 @@ def _plain_jacobian_step(cab, dt, ends, g, rho, wind, omega):
     correction."""
     from iac_core.cable.base import end_paths
     from iac_core.cable.drag import drag_forces_core
-    from iac_core.cable.lumped_mass import _drag_jacobian_one
+    from iac_core.cable.drag import drag_velocity_jacobian_one
     p, n, eps = cab.params, cab.n_segments, cab.JACOBIAN_EPS_M
     n_sub = cab.substeps_for(dt)
     h = dt / n_sub
@@ -442,12 +479,16 @@ def _plain_jacobian_step(cab, dt, ends, g, rho, wind, omega):
         kmat[:, j], cmat[:, j] = sol
     qe = 0.5 * cab._diam * cab.drag_length_m[0] * rho[[0, -1]]
     forces = []
+    m_e = cab.node_mass_kg[0]
     for fs_ac, fs_cd, x in ends_fs:
         fd = drag_forces_core(x[[0, -1], 3:] - wind[[0, -1]], np.stack((x[1, :3] - x[0, :3], x[-1, :3] - x[-2, :3])),
                               qe * p.cd_normal, qe * (p.cd_tangential * np.pi))
-        forces += [fs_ac + cab.node_mass_kg[0] * g[0] + fd[0], cab.node_mass_kg[0] * g[-1] - fs_cd + fd[1]]
+        # the end half segments ride on the bodies: their weight, drag and Coriolis force (inertia: the bodies')
+        e_ac = -m_e * 2.0 * np.cross(omega, x[0, 3:])
+        e_cd = -m_e * 2.0 * np.cross(omega, x[-1, 3:])
+        forces += [fs_ac + m_e * g[0] + fd[0] + e_ac, m_e * g[-1] - fs_cd + fd[1] + e_cd]
     d_cd = x0[-1, :3] - x0[-2, :3]
-    cmat = cmat + _drag_jacobian_one(vc[0] - wind[-1], d_cd / np.linalg.norm(d_cd), qe[1] * p.cd_normal,
+    cmat = cmat + drag_velocity_jacobian_one(vc[0] - wind[-1], d_cd / np.linalg.norm(d_cd), qe[1] * p.cd_normal,
                                      qe[1] * p.cd_tangential * np.pi)
     yb = np.concatenate((xb[:, 1:-1, :3].reshape(7, -1), xb[:, 1:-1, 3:].reshape(7, -1)), axis=1)
     return forces + [kmat, cmat, yb[0], (yb[1:] - yb[0]).T / eps]

@@ -12,7 +12,8 @@ evaluation the ends are built from the aircraft and device states -- ``AircraftE
 ``dcm_body_from_ecef`` from its commanded attitude and ``omega_body_radps`` = the transport rate of the NED frame
 in body axes (the commanded Euler angles are held relative to NED; rates of a callable schedule are not included),
 end accelerations from the non-cable forces -- and ``cable.derivative(t, y, ends, env)`` returns the cable state
-rate and the ``EndForces``, which are applied to the aircraft and the device.
+rate and the ``EndForces``, which are applied to the aircraft and the device (each integrated with its mass plus the
+model's ``end_masses_kg``, see ``_cable_coupling``). The recorded outputs use the same ends and forces.
 """
 from dataclasses import dataclass, field
 
@@ -128,45 +129,65 @@ class MonolithicRunner:
     def commands(self, t):
         return {n: self.schedules[n](t) for n in self.names}
 
+    def _non_cable_accelerations(self, rs, cmds, es):
+        """({name: state}, {name: dv/dt without the cable force}) of the vehicles (es: their EnvSample)."""
+        w = self.env.omega_ecef_radps[2]
+        xs, acc_nc = {}, {}
+        for i, name in enumerate(self.names):
+            veh = self.models[name]
+            rho, a_s, wind, c_ne, g = _point(es, i)
+            vl = rs[i, 3:].tolist()
+            f = _forces(vl, veh, cmds[name], rho, a_s, wind, c_ne)
+            m = veh.mass_kg
+            acc_nc[name] = np.array((f[0] / m + g[0] + 2.0 * w * vl[1], f[1] / m + g[1] - 2.0 * w * vl[0],
+                                     f[2] / m + g[2]))
+            xs[name] = rs[i]
+        return xs, acc_nc
+
     def _rhs(self, t, y, cmds):
         self.nfev += 1
         nv = self.n_veh
         rs = y[:6 * nv].reshape(nv, 6)
         es = self.env.sample(rs[:, :3])
-        w = self.env.omega_ecef_radps[2]
         dy = np.empty_like(y)
-        xs, acc_nc = {}, {}
-        for i, name in enumerate(self.names):
-            veh = self.models[name]
-            rho, a_s, wind, c_ne, g = _point(es, i)
-            v = rs[i, 3:]
-            vl = v.tolist()
-            f = _forces(vl, veh, cmds[name], rho, a_s, wind, c_ne)
-            m = veh.mass_kg
-            acc = np.array((f[0] / m + g[0] + 2.0 * w * vl[1], f[1] / m + g[1] - 2.0 * w * vl[0], f[2] / m + g[2]))
-            xs[name] = rs[i]
-            acc_nc[name] = acc
+        xs, acc_nc = self._non_cable_accelerations(rs, cmds, es)
         if self.cable is not None:
-            yc = y[6 * nv:]
-            ends = self._ends(xs, cmds, acc_nc, es)
-            dyc, forces = self.cable.derivative(t, yc, ends, self.env)
+            dyc, _, _, acc = self._cable_coupling(t, y[6 * nv:], xs, cmds, acc_nc, es)
             dy[6 * nv:] = dyc
-            a_name, d_name = self.cable_link
-            acc_nc[a_name] = acc_nc[a_name] + np.asarray(forces.force_on_aircraft_ecef_N) / self.models[a_name].mass_kg
-            acc_nc[d_name] = acc_nc[d_name] + np.asarray(forces.force_on_device_ecef_N) / self.models[d_name].mass_kg
+            acc_nc.update(acc)
         for i, name in enumerate(self.names):
             dy[6 * i:6 * i + 3] = rs[i, 3:]
             dy[6 * i + 3:6 * i + 6] = acc_nc[name]
         return dy
 
+    def _cable_coupling(self, t, yc, xs, cmds, acc_nc, es):
+        """(cable state rate, CableEnds, EndForces, {aircraft, device: total acceleration}) at (t, y).
+
+        A model's ``end_masses_kg`` (m_a, m_d) ride on the end vehicles: the end forces include their weight and drag
+        but not their inertia, so each end vehicle is integrated with its mass plus m_e: a = a_nc + F / (m + m_e)
+        (a_nc = (F_own + m g - 2 m w x v) / m: the m_e-share of g and Coriolis is in F)."""
+        ends = self._ends(xs, cmds, acc_nc, es)
+        dyc, forces = self.cable.derivative(t, yc, ends, self.env)
+        a_name, d_name = self.cable_link
+        m_ea, m_ed = self._end_masses()
+        ma, md = self.models[a_name].mass_kg, self.models[d_name].mass_kg
+        # (m a_nc + F) / (m + m_e) = a_nc + (F - m_e a_nc) / (m + m_e) (the riding mass's g and Coriolis are in F)
+        f_a = np.asarray(forces.force_on_aircraft_ecef_N, dtype=float)
+        f_d = np.asarray(forces.force_on_device_ecef_N, dtype=float)
+        acc_a = acc_nc[a_name] + ((f_a - m_ea * acc_nc[a_name]) if m_ea else f_a) / (ma + m_ea)
+        acc_d = acc_nc[d_name] + ((f_d - m_ed * acc_nc[d_name]) if m_ed else f_d) / (md + m_ed)
+        return dyc, ends, forces, {a_name: acc_a, d_name: acc_d}
+
+    def _end_masses(self):
+        return tuple(float(m) for m in getattr(self.cable, 'end_masses_kg', (0.0, 0.0)))
+
     def _cable_forces(self, t, y, cmds):
-        """EndForces at (t, y) (for the outputs)."""
+        """(CableEnds, EndForces) at (t, y) as in the right-hand side (for the outputs)."""
         nv = self.n_veh
         rs = y[:6 * nv].reshape(nv, 6)
-        xs = {n: rs[i] for i, n in enumerate(self.names)}
-        zero = {n: np.zeros(3) for n in self.names}
-        ends = self._ends(xs, cmds, zero, self.env.sample(rs[:, :3]))
-        _, forces = self.cable.derivative(t, y[6 * nv:], ends, self.env)
+        es = self.env.sample(rs[:, :3])
+        xs, acc_nc = self._non_cable_accelerations(rs, cmds, es)
+        _, ends, forces, _ = self._cable_coupling(t, y[6 * nv:], xs, cmds, acc_nc, es)
         return ends, forces
 
     # -- run --------------------------------------------------------------------------------------------
@@ -219,7 +240,9 @@ class MonolithicRunner:
         for k, t in enumerate(t_out):
             cmds = self.commands(t)
             fext = {n: None for n in self.names}
+            added = {n: 0.0 for n in self.names}
             if self.cable is not None:
+                added[self.cable_link[0]], added[self.cable_link[1]] = self._end_masses()
                 ends, forces = self._cable_forces(t, ys[k], cmds)
                 fext[self.cable_link[0]] = forces.force_on_aircraft_ecef_N
                 fext[self.cable_link[1]] = forces.force_on_device_ecef_N
@@ -230,7 +253,7 @@ class MonolithicRunner:
                 cable_out.setdefault('force_on_aircraft_ecef_N', []).append(np.asarray(forces.force_on_aircraft_ecef_N))
                 cable_out.setdefault('force_on_device_ecef_N', []).append(np.asarray(forces.force_on_device_ecef_N))
             for n in self.names:
-                o = vehicle_outputs(t, states[n][k], self.models[n], cmds[n], self.env, fext[n])
+                o = vehicle_outputs(t, states[n][k], self.models[n], cmds[n], self.env, fext[n], added[n])
                 for key, val in o.to_dict().items():
                     outputs[n].setdefault(key, []).append(val)
         outputs = {n: {k: np.asarray(v) for k, v in d.items()} for n, d in outputs.items()}

@@ -305,19 +305,15 @@ def _init_cable(scenario, built, spec, env):
 def _device_loads(cd_model, cd_cmd, x, env):
     """(drag along the flow [N], net downward load = weight - lift [N], airspeed, density) of the CD at state x.
 
-    The aerodynamic force is split along the relative flow (drag) and the local down axis (lift and weight), the
-    two loads of ``cable.statics.towed_equilibrium``."""
+    The aerodynamic force plus the weight is split into its (oblique) components along the relative flow (drag)
+    and the local down axis (weight - lift), the two loads of ``cable.statics.towed_equilibrium``
+    (``statics.device_loads_in_plane``: exact also when the flow is not horizontal)."""
+    from iac_core.cable.statics import device_loads_in_plane, equilibrium_plane
     from iac_core.dynamics import vehicle_outputs
     o = vehicle_outputs(0.0, x, cd_model, cd_cmd, env)
-    es = env.sample(x[:3])
-    g = np.asarray(es.gravity_ecef_mps2[0], dtype=float)
-    gn = float(np.linalg.norm(g))
-    e_down = g / gn
-    v_air = x[3:] - es.wind_ecef_mps[0]
-    e_flow = -v_air / np.linalg.norm(v_air)
+    g = np.asarray(env.sample(x[:3]).gravity_ecef_mps2[0], dtype=float)
     f = np.asarray(o.f_aero_thrust_ecef_N, dtype=float)
-    drag = float(f @ e_flow)
-    return drag, cd_model.mass_kg * gn + float(f @ e_down)
+    return device_loads_in_plane(f + cd_model.mass_kg * g, equilibrium_plane(x[:3], x[3:], env))
 
 
 EQUILIBRIUM_ITERATIONS = 4

@@ -50,6 +50,10 @@ class VehicleCore:
         self.ground_alt_m = float(ground_alt_m)
         link = built.cable_link or (None, None)
         self.role = 'ac' if name == link[0] else ('cd' if name == link[1] else None)
+        # the cable's mass riding on this vehicle (its end half segment): integrated with the vehicle's own
+        # (iac_core CableModel.end_masses_kg; dynamics.step(..., added_mass_kg=))
+        end_masses = getattr(built.cable, 'end_masses_kg', (0.0, 0.0)) if self.role else (0.0, 0.0)
+        self.added_mass_kg = float(end_masses[0] if self.role == 'ac' else end_masses[1] if self.role else 0.0)
         self.cable_name = 'cable'
         self.prev_env = None
         self.prev_force = None          # force model of step k-1 (callable f(tau, x)) or None
@@ -103,7 +107,7 @@ class VehicleCore:
         else:
             cmd = self.cp.prev
         f_ext = self._force_at_tick(k)
-        o = vehicle_outputs(t_s, self.x, self.model, cmd, env, f_ext)
+        o = vehicle_outputs(t_s, self.x, self.model, cmd, env, f_ext, self.added_mass_kg)
         # the flag of the command in effect at t_k: guided vehicles fly cp.prev = the result of step k-1
         sat = bool(self.cmd is not None and self.cmd.saturated)
         return C.vehicle_state_fields(self.name, self.type, k, t_ns, self.x, o, self.model.mass_kg,
@@ -133,7 +137,7 @@ class VehicleCore:
         if last:
             return
         try:
-            x_new = dyn_step(t_s, self.dt_s, self.x, self.model, self.cmd.command, env, f_ext)
+            x_new = dyn_step(t_s, self.dt_s, self.x, self.model, self.cmd.command, env, f_ext, self.added_mass_kg)
         except StateError:
             raise                              # already names the vehicle and the time
         except IacError as e:                  # e.g. an RK stage left the linearized environment (inf position)

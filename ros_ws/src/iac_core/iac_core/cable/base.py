@@ -253,6 +253,15 @@ class CableModel(ABC):
         the cable and the CD start in the model's own equilibrium), or None to keep the guess (transitional:
         every model is to return it)."""
 
+    @property
+    def end_masses_kg(self) -> tuple:
+        """(AC end, CD end) masses that move with the end bodies and whose inertia the end forces carry through the
+        ends' accelerations (``AircraftEnd.a_ecef_mps2``, ``DeviceEnd.a_ecef_mps2``): the force on the body
+        contains -m_end a_end. A runner that hands the model accelerations without the cable force solves that
+        loop (``monolithic.MonolithicRunner``); the distributed runtime passes the bodies' total accelerations.
+        (0, 0) unless the model says otherwise."""
+        return (0.0, 0.0)
+
     @abstractmethod
     def get_state(self) -> np.ndarray: ...
 

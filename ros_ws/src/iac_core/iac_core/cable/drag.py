@@ -15,7 +15,12 @@ The minus sign: drag opposes the motion relative to the air. ``length_m`` is the
 represents (e.g. half of each adjacent segment at a lumped-mass node, or a quadrature weight).
 
 A zero tangent (degenerate element) is treated as pure normal flow (``v_n = v_rel``).
+
+``drag_piece``, ``drag_velocity_jacobian_one`` and ``drag_tangent_jacobian_one`` are the formula and its
+derivatives for a single piece on Python floats (the lumped-mass cable's end pieces, per macro step).
 """
+import math
+
 import numpy as np
 
 from ..errors import ConfigError, StateError
@@ -156,3 +161,49 @@ def cable_drag_jacobian_Nspm(v_ecef_mps, tangents_ecef, env, diameter_m, cd_norm
     jac_n = -(q * cd_normal)[:, None, None] * (vn[:, None, None] * p + nn)
     jac_t = -(2.0 * q * cd_tangential * np.pi * np.abs(vt_s))[:, None, None] * uu
     return jac_n + jac_t
+
+
+def drag_piece(v_rel, t, k_n, k_t):
+    """``drag_forces_core`` for one piece in float arithmetic (the same operations, with einsum's order of the
+    3-term sums): v_rel, t (non-unit tangent) as 3 floats, k_t None for zero; returns the 3 force components."""
+    vx, vy, vz = v_rel
+    tx, ty, tz = t
+    tn = max(math.sqrt((tx * tx + tz * tz) + ty * ty), 1e-300)
+    ux, uy, uz = tx / tn, ty / tn, tz / tn
+    vt = (vx * ux + vz * uz) + vy * uy
+    vtx, vty, vtz = vt * ux, vt * uy, vt * uz
+    nx, ny, nz = vx - vtx, vy - vty, vz - vtz
+    a = -(k_n * math.sqrt((nx * nx + nz * nz) + ny * ny))
+    if k_t is None:
+        return a * nx, a * ny, a * nz
+    b = k_t * abs(vt)
+    return a * nx - b * vtx, a * ny - b * vty, a * nz - b * vtz
+
+
+def drag_velocity_jacobian_one(v_rel, e, k_n, k_t):
+    """dF/dv (3, 3) of the drag of one piece (see :func:`cable_drag_jacobian_Nspm`), unit tangent e:
+    -k_n (|v_n| (I - e e^T) + v_n v_n^T / |v_n|) - 2 k_t |v . e| e e^T, entry by entry in floats."""
+    vt = float(e @ v_rel)
+    vn_vec = v_rel - vt * e
+    vn = float(np.sqrt(vn_vec @ vn_vec))
+    el, nl = e.tolist(), vn_vec.tolist()
+    ct = 2.0 * k_t * abs(vt)
+    jac = []
+    for i in range(3):
+        for j in range(3):
+            eij = el[i] * el[j]
+            a = vn * ((1.0 if i == j else 0.0) - eij) + (nl[i] * nl[j] / vn if vn > 0.0 else 0.0)
+            jac.append(-k_n * a - ct * eij)
+    return np.array(jac).reshape(3, 3)
+
+
+def drag_tangent_jacobian_one(v_rel, e, k_n, k_t):
+    """dF/de (3, 3) of the drag of one piece at fixed v_rel, unit tangent e (s = v.e, v_n = v - s e):
+    dF_n/de = k_n (s v_n v_n^T / |v_n| + |v_n| (e v^T + s I)),  dF_t/de = -k_t |s| (2 e v^T + s I).
+    With de/dr_N = (I - e e^T) / l this is the drag's share of K at the CD end node."""
+    s = float(e @ v_rel)
+    vn_vec = v_rel - s * e
+    vn = float(np.sqrt(vn_vec @ vn_vec))
+    ev = np.outer(e, v_rel)
+    jac = k_n * ((s / vn) * np.outer(vn_vec, vn_vec) if vn > 0.0 else 0.0) + k_n * vn * (ev + s * np.eye(3))
+    return jac - k_t * abs(s) * (2.0 * ev + s * np.eye(3))

@@ -11,10 +11,15 @@ from ..constants import OMEGA_EARTH_RADPS
 from ..errors import ConfigError, StateError
 
 
+_add_reduce, _or_reduce = np.add.reduce, np.logical_or.reduce
+OMEGA_ROTATING = np.array([0.0, 0.0, OMEGA_EARTH_RADPS])
+OMEGA_ROTATING.setflags(write=False)
+OMEGA_ZERO = np.zeros(3)
+OMEGA_ZERO.setflags(write=False)
+
+
 def _finite(a):
     return math.isfinite(float(np.sum(a)))
-
-
 
 def omega_from_env(env, sample, omega_option=None):
     """Earth rotation vector [rad/s, ECEF] for the Coriolis term of cable nodes.
@@ -56,3 +61,31 @@ def env_arrays(env, points_ecef_m, omega_option=None, who='cable'):
         out.append(np.ascontiguousarray(a))
     out.append(omega_from_env(env, sample, omega_option))
     return tuple(out)
+
+
+def fast_env_arrays(env, points_ecef_m: np.ndarray, omega_option=None, who: str = 'cable') -> tuple:
+    """``env_arrays(env, points, omega_option)``, with a fast path (no copies, one finiteness test) for float64
+    arrays of the right shapes; anything else (and any error) goes through ``env_arrays``."""
+    if env is not None:
+        sample = env.sample(points_ecef_m) if hasattr(env, 'sample') else env
+        g = getattr(sample, 'gravity_ecef_mps2', None)
+        rho = getattr(sample, 'density_kgpm3', None)
+        wind = getattr(sample, 'wind_ecef_mps', None)
+        n = points_ecef_m.shape[0]
+        if (type(g) is np.ndarray and type(rho) is np.ndarray and type(wind) is np.ndarray
+                and g.shape == (n, 3) and rho.shape == (n,) and wind.shape == (n, 3)
+                and g.dtype == np.float64 and rho.dtype == np.float64 and wind.dtype == np.float64
+                and g.flags.c_contiguous and wind.flags.c_contiguous and rho.flags.c_contiguous
+                and math.isfinite(_add_reduce(g, None) + _add_reduce(rho, None) + _add_reduce(wind, None))):
+            return g, rho, wind, _fast_omega(env, sample, g, omega_option)
+    return env_arrays(env, points_ecef_m, omega_option, who)
+
+
+def _fast_omega(env, sample, g, omega_option):
+    """``omega_from_env(env, sample, omega_option)`` (read-only result), its inference from the sample
+    (rotating iff gravity != gravitation somewhere) without the conversions for float64 arrays."""
+    if omega_option is None and getattr(env, 'omega_ecef_radps', None) is None:
+        gn = getattr(sample, 'gravitation_ecef_mps2', None)
+        if type(gn) is np.ndarray and gn.shape == g.shape and gn.dtype == np.float64:
+            return OMEGA_ROTATING if _or_reduce(np.abs(g - gn) > 0.0, None) else OMEGA_ZERO
+    return omega_from_env(env, sample, omega_option)

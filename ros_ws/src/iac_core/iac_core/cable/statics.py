@@ -28,6 +28,7 @@ from scipy.integrate import solve_ivp
 
 from ..errors import ConfigError, RangeError
 from .drag import drag_forces_core
+from .envfields import env_arrays
 
 
 @dataclass(frozen=True)
@@ -134,12 +135,19 @@ def towed_equilibrium(v_air_mps, density_kgpm3, device_drag_N, device_weight_N, 
                             chord, chord - pitch, ang_ac - pitch, s_ac, x_rel, z_rel, ten, gam)
 
 
-def equilibrium_points_ecef(params, r_att_ecef_m, v_att_ecef_mps, env, s_points_m, equilibrium=None,
-                            device_drag_N=None, device_weight_N=None):
-    """Positions (n, 3) and velocities (n, 3) of cable points at unstretched arc lengths ``s_points_m`` from the
-    attachment on the towed equilibrium shape, placed in the vertical plane of the attachment's air velocity
-    (env sampled at the attachment: density, wind, gravity); all points move with the attachment."""
-    from .lumped_mass import env_arrays
+@dataclass(frozen=True)
+class EquilibriumPlane:
+    """The vertical plane of the attachment's air velocity, where the towed statics lives (ECEF unit vectors)."""
+    e_back: np.ndarray              # horizontal, opposite the horizontal air velocity
+    e_down: np.ndarray              # along the local gravity
+    airspeed_mps: float
+    density_kgpm3: float
+    gravity_mps2: float
+    flight_path_angle_rad: float    # of the air velocity (climb > 0)
+
+
+def equilibrium_plane(r_att_ecef_m, v_att_ecef_mps, env) -> EquilibriumPlane:
+    """The statics' plane and air data at the attachment (env sampled there: density, wind, gravity)."""
     r_att = np.asarray(r_att_ecef_m, dtype=float).reshape(3)
     v_att = np.asarray(v_att_ecef_mps, dtype=float).reshape(3)
     if env is None:
@@ -153,19 +161,56 @@ def equilibrium_points_ecef(params, r_att_ecef_m, v_att_ecef_mps, env, s_points_
     vh = float(np.linalg.norm(v_h))
     if vh <= 0.0:
         raise ConfigError("cable initialize mode='equilibrium' needs a horizontal airspeed at the attachment")
-    e_back = -v_h / vh
-    gamma = float(np.arctan2(-(v_air @ e_down), vh))
+    return EquilibriumPlane(-v_h / vh, e_down, float(np.linalg.norm(v_air)), float(rho[0]), gn,
+                            float(np.arctan2(-(v_air @ e_down), vh)))
+
+
+def device_loads_in_plane(load_ecef_N, plane: EquilibriumPlane) -> tuple:
+    """(device_drag_N, device_weight_N) for ``towed_equilibrium`` from the device's total load ``load_ecef_N`` (its
+    aerodynamic force plus its weight, ECEF): the oblique components along the flow and along down whose sum is
+    the load's projection on the plane, load = D e_flow + W e_down (+ a sideways rest the planar statics drops).
+    Orthogonal projections (D = load . e_flow) would be off by the flight-path angle times the other load when the
+    flow is not horizontal (45 N of 3 kN for the 1 deg descent of study 1)."""
+    f = np.asarray(load_ecef_N, dtype=float).reshape(3)
+    gam = plane.flight_path_angle_rad
+    e_flow = np.cos(gam) * plane.e_back + np.sin(gam) * plane.e_down   # -u_hat of the module docstring
+    a, b, c = float(f @ e_flow), float(f @ plane.e_down), float(e_flow @ plane.e_down)
+    det = 1.0 - c * c
+    return (a - c * b) / det, (b - c * a) / det
+
+
+def device_pull_ecef_N(equilibrium: TowedEquilibrium, plane: EquilibriumPlane) -> np.ndarray:
+    """The force the cable exerts on the device in the equilibrium (ECEF): the device-end tension along the tangent
+    towards the aircraft, T_dev (-cos a e_back - sin a e_down), a = ``angle_device_rad``; it balances the device's
+    drag and net weight (``T(0)`` of the module docstring)."""
+    a = equilibrium.angle_device_rad
+    return equilibrium.tension_device_N * -(np.cos(a) * plane.e_back + np.sin(a) * plane.e_down)
+
+
+def equilibrium_for(params, plane: EquilibriumPlane, device_drag_N, device_weight_N, s_eval_m=None):
+    """``towed_equilibrium`` at the plane's air data for the device's drag and weight (ConfigError if missing)."""
+    if device_drag_N is None or device_weight_N is None:
+        raise ConfigError("cable initialize mode='equilibrium' needs equilibrium=TowedEquilibrium or "
+                          'device_drag_N and device_weight_N')
+    return towed_equilibrium(plane.airspeed_mps, plane.density_kgpm3, device_drag_N, device_weight_N, params,
+                             gravity_mps2=plane.gravity_mps2, flight_path_angle_rad=plane.flight_path_angle_rad,
+                             s_eval_m=s_eval_m)
+
+
+def equilibrium_points_ecef(params, r_att_ecef_m, v_att_ecef_mps, env, s_points_m, equilibrium=None,
+                            device_drag_N=None, device_weight_N=None):
+    """Positions (n, 3) and velocities (n, 3) of cable points at unstretched arc lengths ``s_points_m`` from the
+    attachment on the towed equilibrium shape, placed in the vertical plane of the attachment's air velocity
+    (env sampled at the attachment: density, wind, gravity); all points move with the attachment."""
+    r_att = np.asarray(r_att_ecef_m, dtype=float).reshape(3)
+    v_att = np.asarray(v_att_ecef_mps, dtype=float).reshape(3)
+    plane = equilibrium_plane(r_att, v_att, env)
     s = np.asarray(s_points_m, dtype=float).reshape(-1)
     if equilibrium is None:
-        if device_drag_N is None or device_weight_N is None:
-            raise ConfigError("cable initialize mode='equilibrium' needs equilibrium=TowedEquilibrium or "
-                              'device_drag_N and device_weight_N')
-        equilibrium = towed_equilibrium(float(np.linalg.norm(v_air)), float(rho[0]), device_drag_N,
-                                        device_weight_N, params, gravity_mps2=gn, flight_path_angle_rad=gamma,
-                                        s_eval_m=s)
+        equilibrium = equilibrium_for(params, plane, device_drag_N, device_weight_N, s_eval_m=s)
         x, z = equilibrium.x_behind_m, equilibrium.z_below_m
     else:
         x = np.interp(s, equilibrium.s_m, equilibrium.x_behind_m)
         z = np.interp(s, equilibrium.s_m, equilibrium.z_below_m)
-    r = r_att + x[:, None] * e_back + z[:, None] * e_down
+    r = r_att + x[:, None] * plane.e_back + z[:, None] * plane.e_down
     return r, np.broadcast_to(v_att, r.shape).copy()
