@@ -6,7 +6,8 @@ Default towed configuration: AC in level flight at 12 km, 260 m/s (heading north
 moving with the AC; macro step 0.02 s. The environment (USSA76, J2 gravity, rotating Earth) is sampled once
 per macro step at the model's interpolation points *outside* the timed region (in the distributed runtime
 the sample comes from the environment node); its cost is printed separately. The CD is a 135 kg point mass
-with a quadratic drag, integrated with the returned impedance (also outside the timed region).
+with a quadratic drag, integrated with the returned impedance (also outside the timed region), carrying the
+cable's mass that rides on it (``end_masses_kg[1]``).
 
 Prints and (with --json FILE) writes, per model (lumped_mass, rigid, modal_beam if importable):
 
@@ -56,8 +57,10 @@ class _Device:
     """The CD as a point mass (135 kg) with a quadratic drag (5000 N at 260 m/s), gravity and Coriolis,
     integrated over each macro step with the cable's impedance force (trapezoidal, implicit in K, C)."""
 
-    def __init__(self, r, v, env, n_inner=2):
-        self.m, self.r, self.v, self.env, self.n_inner = 135.0, r.copy(), v.copy(), env, n_inner
+    def __init__(self, r, v, env, n_inner=2, added_mass_kg=0.0):
+        # the cable's mass riding on the CD (end_masses_kg[1]): its weight is in the cable force, its inertia here
+        self.m_body, self.r, self.v, self.env, self.n_inner = 135.0, r.copy(), v.copy(), env, n_inner
+        self.m = self.m_body + added_mass_kg
         self.k_drag = DEVICE_DRAG_N / V**2
         self.a = self._other(self.r, self.v) / self.m
 
@@ -65,8 +68,8 @@ class _Device:
         s = self.env.sample(r[None, :])
         w = self.env.omega_ecef_radps
         vr = v - s.wind_ecef_mps[0]
-        return (-self.k_drag * np.linalg.norm(vr) * vr + self.m * s.gravity_ecef_mps2[0]
-                - 2.0 * self.m * np.cross(w, v))
+        return (-self.k_drag * np.linalg.norm(vr) * vr + self.m_body * s.gravity_ecef_mps2[0]
+                - 2.0 * self.m_body * np.cross(w, v))
 
     def end(self):
         return DeviceEnd(self.r, self.v, self.a)
@@ -111,13 +114,15 @@ def _run(model, option, value, env, params, eq, ac_at, r_cd0, v_cd0, dt, sim_s):
         opts['joint_stiffness_Npm'] = coupled_joint_stiffness_Npm(135.0, dt)
     cab = make_cable(model, params, **opts)
     dt = min(dt, 0.999 * getattr(cab, 'max_macro_step_s', math.inf))   # lumped_mass: its stable coupling limit
-    if model == 'lumped_mass':      # nodes on the towed equilibrium shape, the CD at its end
-        dev = _Device(r_cd0, v_cd0, env)
-        cab.initialize(CableEnds(ac_at(0.0), dev.end()), env, mode='equilibrium', equilibrium=eq)
+    m_add = cab.end_masses_kg[1]
+    if model == 'lumped_mass':      # the chain relaxed to its own equilibrium, the CD at its end
+        dev = _Device(r_cd0, v_cd0, env, added_mass_kg=m_add)
+        d0 = cab.initialize(CableEnds(ac_at(0.0), dev.end()), env, mode='equilibrium', equilibrium=eq)
+        dev = _Device(d0.r_ecef_m, d0.v_ecef_mps, env, added_mass_kg=m_add)
     else:   # straight cable along the equilibrium chord (phi), the CD at its tip (+ the beam's static stretch)
         r_att, _, c_ce = cable_frame(params, ac_at(0.0))
         stretch = 0.5 * (eq.tension_aircraft_N + eq.tension_device_N) / params.ea_N if model == 'modal_beam' else 0.0
-        dev = _Device(r_att + params.length_m * (1.0 + stretch) * c_ce[0], v_cd0, env)
+        dev = _Device(r_att + params.length_m * (1.0 + stretch) * c_ce[0], v_cd0, env, added_mass_kg=m_add)
         cab.initialize(CableEnds(ac_at(0.0), dev.end()), env, mode='straight')
     n = int(round(sim_s / dt))
     warm = 5

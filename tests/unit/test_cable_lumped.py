@@ -307,28 +307,30 @@ def test_jacobian_coupling_at_20ms_matches_small_step_reference():
         dev = PointMassDevice(135.0, r_att + ned((-eq.device_behind_m, 0.0, eq.device_below_m)), v_ac,
                               ned((0.0, 0.0, G0)), f_ext, added_mass_kg=cab.end_masses_kg[1])
         cab.initialize(CableEnds(ac0, dev.end()), env, mode='equilibrium', equilibrium=eq)
-        hist = {}
+        hist, every = {}, []
 
         def cb(t, res, d):
+            every.append(res.outputs.tension_aircraft_N)
             key = int(round(t / 0.2))
             if abs(t - 0.2 * key) < 1e-9:
                 hist[key] = (d.r - aircraft(t, v_ned=(V_TOW, 0.0, 0.0)).r_ecef_m, res.outputs.tension_aircraft_N,
                              res.stiffness_device_Npm)
         run_coupled(cab, dev, env, dt, int(round(4.0 / dt)), lambda t: aircraft(t, v_ned=(V_TOW, 0.0, 0.0)), cb)
-        return hist, cab
+        return hist, cab, np.mean(every)
 
-    ref, _ = run(0.002, 'instantaneous')
-    big, cab = run(0.02, 'jacobian')
+    ref, _, mean_ref = run(0.002, 'instantaneous')
+    big, cab, mean_big = run(0.02, 'jacobian')
     keys = sorted(set(ref) & set(big))
     assert len(keys) >= 19
     dpos = max(np.linalg.norm(ref[k][0] - big[k][0]) for k in keys)
     t_ref = np.array([ref[k][1] for k in keys])
     t_big = np.array([big[k][1] for k in keys])
     assert dpos < 0.05
-    # the CD path agrees to millimetres (measured 2.6 mm); the AC-end tension agrees on average (measured
-    # 0.1 %), but the 20 ms run carries a bounded high-frequency ringing of the end segment (measured +-7 %,
-    # docs/cable.md), so each sample is only bounded at 15 %
-    assert abs(t_big.mean() / t_ref.mean() - 1.0) < 5e-3
+    # the CD path agrees to millimetres (measured 2.2 mm); the AC-end tension agrees on average over every macro
+    # step (measured +0.07 %), but the 20 ms run carries a bounded high-frequency ringing of the end segment
+    # (std 3.6 %, +-7 % in the 0.2 s samples, docs/cable.md), so each sample is only bounded at 15 % (and the
+    # mean of the 20 samples alone is +-0.4 % noise: the mean over all steps is the statistic)
+    assert abs(mean_big / mean_ref - 1.0) < 5e-3
     assert np.max(np.abs(t_big / t_ref - 1.0)) < 0.15
     k_eff = big[keys[-1]][2]
     e = (big[keys[-1]][0]) / np.linalg.norm(big[keys[-1]][0])

@@ -138,9 +138,10 @@ def test_rigid_bad_input():
 # cable's force solved by DOP853 (rtol 1e-11). (Before the exponential integrator, the Strang splitting left the
 # CD moving relative to the tip at every boundary: the force on the AC was 10 % off at 20 ms, 2.5 % at 10 ms,
 # measured in this setup.)
-# Steady tow: measured 5.4e-5 (20 ms) and 9.6e-6 (10 ms) of |F_ac| (the non-stiff CD aerodynamics, second order);
-# bound 4x the 20 ms value
-RIGID_STEADY_TOL = 2e-4
+# Steady tow, the CD started at its static solution: measured 2.7e-7 (20 ms) and 2.8e-7 (10 ms) of |F_ac|, the
+# rounding of the ECEF positions (1e-9 m) times k_p = 3.4e5 N/m against ~5.7 kN, plus the CD aerodynamics' own
+# O(dt^2) (5e-5 at 20 ms from a start 1.3 N out of balance); bound 1e-5
+RIGID_STEADY_TOL = 1e-5
 # Through the CD's 0.5 -> 1 deg alpha step: the impedance carries the force along the CD's extrapolated path as a
 # linear ramp, the penalty force there is quadratic in tau (the CD and tip accelerate differently after the step):
 # measured 1.1 % (20 ms) / 0.20 % (10 ms) of |F_ac|, second order (ratio 5.6); bounds: 0.5 % at 10 ms (the issue's
