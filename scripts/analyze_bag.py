@@ -22,49 +22,27 @@ import os
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # house rule (this script uses no ROS)
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-EXIT_BAD_INPUT = 2
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # cli.py beside this script
+from cli import EXIT_BAD_INPUT, OneLineParser, jsonable  # noqa: E402
+
 EXIT_FAILED = 1
-
-
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f'analyze_bag: error: {message}\n')
-
-
-def _clean(o):
-    """JSON-safe copy: NaN/inf -> None, numpy scalars/arrays -> Python."""
-    import numpy as np
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _clean(o.tolist())
-    if isinstance(o, (np.floating, float)):
-        return float(o) if math.isfinite(float(o)) else None
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
-    return o
 
 
 def analyze(bag_path, out_dir, settle_s=0.0, figures=True):
     """Run the analysis; returns the summary dict (also written to out_dir/summary.json)."""
     import numpy as np
 
-    from iac_sim.analysis.bagio import read_bag
-    from iac_sim.analysis.metrics import energy_residual, excitations, summarize, timeseries
+    from iac_analysis.bagio import read_bag
+    from iac_analysis.metrics import energy_residual, excitations, summarize, timeseries
 
     bag = read_bag(bag_path)
     if not bag.vehicle_names:
-        from iac_sim.analysis.bagio import BagError
+        from iac_analysis.bagio import BagError
         raise BagError(f'{bag.path}: no /<vehicle>/state topic of type VehicleState (topics: '
                        f'{", ".join(sorted(bag.available)) or "none"})')
     out = Path(out_dir)
@@ -72,17 +50,17 @@ def analyze(bag_path, out_dir, settle_s=0.0, figures=True):
     er = energy_residual(bag, bag.cable_names[0]) if bag.cable_names else None
     summary = summarize(bag, settle_s=settle_s, energy=er)
     if figures:
-        from iac_sim.analysis.plots import plot_all
+        from iac_analysis.plots import plot_all
         summary['figures'] = sorted(plot_all(bag, excitations(bag.scenario), out))
     names, table = timeseries(bag, er)
     np.savetxt(out / 'timeseries.csv', table, delimiter=',', header=','.join(names), comments='', fmt='%.10g')
     summary['timeseries_csv'] = 'timeseries.csv'
-    (out / 'summary.json').write_text(json.dumps(_clean(summary), indent=2) + '\n')
+    (out / 'summary.json').write_text(json.dumps(jsonable(summary), indent=2) + '\n')
     return summary
 
 
 def main(argv=None):
-    ap = _OneLineParser(description=__doc__.split('\n\n')[0])
+    ap = OneLineParser(prog='analyze_bag', description=__doc__.split('\n\n')[0])
     ap.add_argument('bag', help='bag directory, run output directory or .mcap/.db3 file')
     ap.add_argument('--out', required=True, help='output directory for figures, summary.json, timeseries.csv')
     ap.add_argument('--settle', type=float, default=0.0,

@@ -10,7 +10,7 @@
   ``use_sim_time:=true`` replay the maneuver.
 * ``/clock``: the bag's own ``/clock`` messages if it has them; otherwise one ``rosgraph_msgs/Clock`` is
   published before every new bag time (``--no-clock`` disables both).
-* ``/viz/markers`` (visualization_msgs/MarkerArray in the ENU frame ``iac_ltp_enu``; see iac_sim.markers):
+* ``/viz/markers`` (visualization_msgs/MarkerArray in the ENU frame ``iac_ltp_enu``; see iac_runtime.markers):
   replayed if recorded; if the bag has none, built on the fly from ``/<v>/state`` and ``/cable/state``
   (``--no-markers`` disables that).
 * Latched topics (``/sim/scenario``, ``/sim/version``, ``/sim/status``) are published transient-local so a tool
@@ -23,20 +23,18 @@ import os
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # house rule: DDS discovery stays on loopback
 
-import argparse  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
-EXIT_BAD_INPUT = 2
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # cli.py beside this script
+from cli import EXIT_BAD_INPUT, OneLineParser  # noqa: E402
+
 EXIT_INTERRUPTED = 130
 LATCHED = ('/sim/scenario', '/sim/version', '/sim/status')
 MARKER_TOPIC = '/viz/markers'
-
-
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f'play_bag: error: {message}\n')
 
 
 def _fail(msg):
@@ -47,7 +45,7 @@ def _fail(msg):
 def message_class(msgtype):
     """rclpy message class of 'pkg/msg/Name' (None if the package is not importable)."""
     from iac_core.errors import ConfigError
-    from iac_sim.recorder import msg_class
+    from iac_runtime.lockstep import msg_class
     try:
         return msg_class(msgtype)
     except ConfigError:
@@ -67,7 +65,7 @@ def pace(t_bag_ns, t0_bag_ns, wall0, rate):
 
 
 def main(argv=None):
-    ap = _OneLineParser(description=__doc__.split('\n\n')[0])
+    ap = OneLineParser(prog='play_bag', description=__doc__.split('\n\n')[0])
     ap.add_argument('bag', help='bag directory, run output directory or .mcap/.db3 file')
     ap.add_argument('--rate', type=float, default=1.0, help='playback rate (1: real time; 0: as fast as possible)')
     ap.add_argument('--loop', action='store_true', help='start over at the end (until Ctrl-C)')
@@ -90,7 +88,7 @@ def main(argv=None):
     if a.domain_id is not None:
         os.environ['ROS_DOMAIN_ID'] = str(a.domain_id)
 
-    from iac_sim.analysis.bagio import BagError, resolve_bag_path
+    from iac_analysis.bagio import BagError, resolve_bag_path
     try:
         bag = resolve_bag_path(a.bag)
         from rosbags.highlevel import AnyReader
@@ -147,6 +145,8 @@ def main(argv=None):
             time.sleep(0.3)     # matching of every publisher of ours with that participant
         state_conns = [c for c in reader.connections if c.msgtype.endswith('/VehicleState')
                        or c.msgtype.endswith('/CableState')] if marker_pub else []
+        if not a.quiet:      # the readiness line: publishers made, playing (a Ctrl-C from now on ends cleanly)
+            print(f'play_bag: playing {bag}', flush=True)
         n_loops = 0
         while True:
             n, lag = _play_once(reader, conns, pubs, clock_pub, marker_pub, state_conns, a.rate, a.marker_every)
@@ -213,7 +213,7 @@ def _play_once(reader, conns, pubs, clock_pub, marker_pub, state_conns, rate, ma
 def _publish_markers(pub, latest, t_ns, ltp, step, every):
     from rclpy.serialization import deserialize_message
 
-    from iac_sim.markers import LocalTangentPlane, markers_from_messages, to_marker_array
+    from iac_runtime.markers import LocalTangentPlane, markers_from_messages, to_marker_array
     if step % every:
         return ltp
     states, cable = [], None
