@@ -344,8 +344,9 @@ def test_bad_command_and_state_raise_typed_errors():
 
 
 def test_exponential_step_with_aero_and_gravity_converges_second_order():
-    """The exponential integrator (stiff impedance + real CD aero + rotating central gravity) against fine RK4 on the same
-    continuous force f = f0 + K (r - R0 - V0 t) + C (v - V0) (the per-step ImpedanceForce re-anchored at each t_k)."""
+    """The exponential integrator (stiff impedance + real CD aero + rotating central gravity) against fine RK4 on the
+    same continuous force f = f0 + K (r - R0 - V0 t) + C (v - V0)
+    (the per-step ImpedanceForce re-anchored at each t_k)."""
     env = Environment(CentralGravity(), AIR12)
     veh = load_vehicle('cd')
     lat, lon = math.radians(45.0), math.radians(10.0)

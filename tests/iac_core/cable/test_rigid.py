@@ -190,7 +190,8 @@ class _TowedRigid:
         return self.cmds[0] if self.t_switch is None or t < self.t_switch - 1e-9 else self.cmds[1]
 
     def force_on_cd(self, t, x):
-        return self.cab.end_forces(CableEnds(self.ac_at(t), DeviceEnd(x[:3], x[3:])), self._no_env).force_on_device_ecef_N
+        ends = CableEnds(self.ac_at(t), DeviceEnd(x[:3], x[3:]))
+        return self.cab.end_forces(ends, self._no_env).force_on_device_ecef_N
 
     def f_ac(self, t, x):
         return self.cab.end_forces(CableEnds(self.ac_at(t), DeviceEnd(x[:3], x[3:])), self.env).force_on_aircraft_ecef_N

@@ -1,9 +1,11 @@
 """Contract checks shared by the lumped-mass and rigid cables (``base`` defines the contract): the ends, the macro
 step and the model's last ends."""
+from typing import Any
+
 import numpy as np
 
 from ..errors import ConfigError, StateError
-from .base import CableEnds, CableModel
+from .base import CableEnds
 
 
 def check_ends(ends: CableEnds) -> None:
@@ -18,8 +20,9 @@ def check_dt(dt: float) -> None:
         raise ConfigError(f'cable step dt must be a finite number > 0 s, got {dt!r}')
 
 
-def resolve_ends(model: CableModel, ends: 'CableEnds | None') -> CableEnds:
-    """``ends``, or (None) the model's last ends: those of the last step, extrapolated to its end (cached)."""
+def resolve_ends(model: Any, ends: 'CableEnds | None') -> CableEnds:
+    """``ends``, or (None) the model's last ends (``model._last_ends`` of a lumped-mass or rigid cable): those of
+    the last step, extrapolated to its end (cached)."""
     if ends is None:
         ends = model._last_ends
         if ends is None:

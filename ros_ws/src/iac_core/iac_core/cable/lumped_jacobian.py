@@ -17,6 +17,7 @@ the arithmetic is operation for operation that of the plain formulas in the comm
 straightforward batch of 7 full chains, bit for bit; ``test_jacobian_step_matches_the_plain_batch_formula``).
 """
 import math
+from typing import Any
 
 import numpy as np
 
@@ -131,7 +132,7 @@ class JacobianWork:
 
 
 
-def jacobian_step(cab, t: float, dt: float, ends: CableEnds, env, n_sub: int) -> CableStepResult:
+def jacobian_step(cab: Any, t: float, dt: float, ends: CableEnds, env: Any, n_sub: int) -> CableStepResult:
     """One macro step of ``cab`` (a LumpedMassCable) with the interface Jacobian (module docstring)."""
     p = cab.params
     _apply_pending_correction(cab, t, ends)

@@ -17,6 +17,8 @@ to the attachment (so rounding stays at ~1e-7 N instead of the ~1e-2 N of ECEF m
 Not included: the CD's own Coriolis force and any common acceleration (the statics has neither; a few newtons in
 study 1, below the CD's aerodynamic uncertainty).
 """
+from typing import Any
+
 import numpy as np
 
 from ..errors import ConfigError, RangeError
@@ -30,8 +32,8 @@ RELAX_MAX_ITERATIONS = 30
 _FD_STEP_M = 1e-6          # forward-difference step of the Jacobian (tension change ~3 N: far above rounding)
 
 
-def relaxed_equilibrium(cab, r_att_ecef_m, v_att_ecef_mps, env, equilibrium=None, device_drag_N=None,
-                        device_weight_N=None) -> tuple:
+def relaxed_equilibrium(cab: Any, r_att_ecef_m: Any, v_att_ecef_mps: Any, env: Any, equilibrium: Any = None,
+                        device_drag_N: 'float | None' = None, device_weight_N: 'float | None' = None) -> tuple:
     """(positions (N, 3) of nodes 1..N in ECEF, node velocity (3,)) of ``cab``'s static equilibrium (module
     docstring); ``equilibrium`` (TowedEquilibrium) or the device loads give the start and the CD's pull."""
     if env is None:
