@@ -18,6 +18,13 @@ min(dt, its stable coupling limit max_macro_step_s), reported as macro_step_s. S
 segments 10/20/40/80, modal_beam modes 1/2/4, rigid load points 11/21/41. Goal (issue 3): >= 50x.
 
     bench_cable.py [--json FILE] [--sim-seconds S] [--dt S]
+    bench_cable.py --baseline ROOT [--rounds 4] [--models lumped_mass,rigid] [--sim-seconds S] [--dt S]
+
+``--baseline ROOT``: a paired comparison with another revision (ROOT holds its ``scripts/bench_cable.py`` and
+``ros_ws/src/iac_core``, e.g. ``mkdir /tmp/base && git archive main scripts ros_ws/src/iac_core | tar -x -C
+/tmp/base``): each round times the default resolution of every model in a fresh process per revision, the two
+alternating (both orders), in process CPU time (``time.process_time``: less sensitive to the other processes of
+a shared machine than wall time); prints the minimum and median over the rounds and the ratio current/baseline.
 """
 import os
 
@@ -28,6 +35,8 @@ for _var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
+import statistics  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -145,12 +154,76 @@ def _run(model, option, value, env, params, eq, ac_at, r_cd0, v_cd0, dt, sim_s):
             'tension_aircraft_N': res.outputs.tension_aircraft_N}
 
 
+# One paired-comparison measurement in a fresh process: the revision's own bench_cable.py (and so its own iac_core,
+# which that script puts first on sys.path), its loop timed in CPU time; prints {model: CPU s per simulated s}.
+_PAIRED_WORKER = '''
+import importlib.util, json, os, sys, time
+root, models, dt, sim_s = sys.argv[1], sys.argv[2].split(','), float(sys.argv[3]), float(sys.argv[4])
+if hasattr(os, 'sched_setaffinity'):
+    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+time.perf_counter = time.process_time
+spec = importlib.util.spec_from_file_location('bench_cable_rev', os.path.join(root, 'scripts', 'bench_cable.py'))
+b = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(b)
+setup = b._setup()
+out = {}
+for m in models:
+    option, default, _ = b.DEFAULTS[m]
+    out[m] = b._run(m, option, default, *setup, dt, sim_s)['wall_s_per_sim_s']
+print(json.dumps(out))
+'''
+
+
+def _paired(args):
+    """--baseline: alternate fresh processes of this revision and the baseline; CPU s per simulated s."""
+    models = [m for m in args.models.split(',') if m]
+    unknown = [m for m in models if m not in DEFAULTS]
+    if unknown:
+        print(f'bench_cable: unknown model(s) {unknown} (have {sorted(DEFAULTS)})', file=sys.stderr)
+        return 2
+    base = Path(args.baseline)
+    if not (base / 'scripts' / 'bench_cable.py').is_file() or not (base / 'ros_ws' / 'src' / 'iac_core').is_dir():
+        print(f'bench_cable: --baseline {base}: needs scripts/bench_cable.py and ros_ws/src/iac_core', file=sys.stderr)
+        return 2
+    res = {'current': {m: [] for m in models}, 'baseline': {m: [] for m in models}}
+    for k in range(args.rounds):
+        order = (('current', ROOT), ('baseline', base)) if k % 2 == 0 else (('baseline', base), ('current', ROOT))
+        for tag, root in order:
+            r = subprocess.run([sys.executable, '-c', _PAIRED_WORKER, str(root), ','.join(models), str(args.dt),
+                                str(args.sim_seconds)], capture_output=True, text=True)
+            if r.returncode != 0:
+                print(f'bench_cable: {tag} run failed: {r.stderr.strip()[-500:]}', file=sys.stderr)
+                return 1
+            for m, v in json.loads(r.stdout.strip().splitlines()[-1]).items():
+                res[tag][m].append(v)
+    print(f'cable bench, paired: CPU s per simulated s at the default resolution, {args.rounds} rounds '
+          f'(alternating), macro step {args.dt} s, {args.sim_seconds} s simulated; baseline {base}; load '
+          f'{os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"):.1f}')
+    print(f'{"model":12s} {"min":>9s} {"median":>9s} {"base min":>9s} {"base med":>9s} {"cur/base (min)":>15s}')
+    out = {}
+    for m in models:
+        c, b = res['current'][m], res['baseline'][m]
+        out[m] = {'min': min(c), 'median': statistics.median(c), 'baseline_min': min(b),
+                  'baseline_median': statistics.median(b), 'ratio_min': min(c) / min(b)}
+        print(f'{m:12s} {min(c):9.4f} {statistics.median(c):9.4f} {min(b):9.4f} {statistics.median(b):9.4f} '
+              f'{min(c) / min(b):15.2f}')
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(out, indent=2))
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--json', help='write the results to this file')
     ap.add_argument('--sim-seconds', type=float, default=4.0, help='simulated seconds per measurement')
     ap.add_argument('--dt', type=float, default=0.02, help='macro step [s]')
+    ap.add_argument('--baseline', metavar='ROOT', help='paired comparison with another revision (module docstring)')
+    ap.add_argument('--rounds', type=int, default=4, help='--baseline: rounds (each runs both revisions)')
+    ap.add_argument('--models', default='lumped_mass,rigid', help='--baseline: comma-separated models')
     args = ap.parse_args(argv)
+    if args.baseline:
+        return _paired(args)
     if hasattr(os, 'sched_setaffinity'):
         try:
             os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})

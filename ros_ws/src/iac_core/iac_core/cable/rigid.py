@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import ConfigError, StateError
 from .base import (CableEnds, CableModel, CableOutputs, CableParams, CableStepResult, DeviceEnd, EndForces,
-                   body_vector_path_ecef, cable_axis_body, end_paths)
+                   _cross3, body_vector_path_ecef, cable_axis_body, end_paths)
 from .common import check_dt, check_ends, resolve_ends
 from .drag import drag_forces_core
 from .envfields import _finite, env_arrays
@@ -157,15 +157,19 @@ class RigidCable(CableModel):
         ac = ends.aircraft
         a_off = np.zeros(3)
         if self._has_offset:
-            a_off = np.cross(ac.omega_body_radps, self._w_x_off(ac.omega_body_radps)) @ ac.dcm_body_from_ecef
-        wwx = np.cross(w_ecef, np.cross(w_ecef, x_c))
+            a_off = _cross3(ac.omega_body_radps, self._w_x_off(ac.omega_body_radps)) @ ac.dcm_body_from_ecef
+        wwx = _cross3(w_ecef, _cross3(w_ecef, x_c))
         return a_off + self.s_m[:, None] * wwx
 
     def _loads(self, pts, vel, acc, x_c, g, rho, wind, omega):
         """Per-point (weight + relative inertia + Coriolis + drag (n, 3), drag (n, 3) or None)."""
         p = self.params
         m = self._m_points_kg[:, None]
-        f = m * (g - acc - 2.0 * np.cross(omega, vel))
+        wxv = np.empty_like(vel)             # omega x v per row (np.cross's arithmetic, without its overhead)
+        wxv[:, 0] = omega[1] * vel[:, 2] - omega[2] * vel[:, 1]
+        wxv[:, 1] = omega[2] * vel[:, 0] - omega[0] * vel[:, 2]
+        wxv[:, 2] = omega[0] * vel[:, 1] - omega[1] * vel[:, 0]
+        f = m * (g - acc - 2.0 * wxv)
         drag = None
         if (p.cd_normal > 0.0 or p.cd_tangential > 0.0) and np.any(rho > 0.0):
             q = 0.5 * p.diameter_m * rho * self.weights_m
