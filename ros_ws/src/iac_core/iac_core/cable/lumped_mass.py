@@ -187,14 +187,18 @@ class LumpedMassCable(CableModel):
             raise StateError('lumped_mass cable is not initialized: call initialize(ends, env, mode) first')
 
     def initialize(self, ends: CableEnds, env=None, mode: str = 'straight', equilibrium=None,
-                   device_drag_N: 'float | None' = None, device_weight_N: 'float | None' = None) -> 'DeviceEnd | None':
+                   device_drag_N: 'float | None' = None, device_weight_N: 'float | None' = None,
+                   device_load=None) -> 'DeviceEnd | None':
         """'straight': nodes on the undeformed line r_att + s x_c moving rigidly with the AC (returns None: the CD
         stays where ``ends`` put it).
         'equilibrium': the discrete chain relaxed to its own static equilibrium (``lumped_static``) under its
         weight, drag and Coriolis force and the CD's pull, in the vertical plane of the attachment's air velocity,
-        every node moving with the attachment; the CD's pull is the towed statics' device-end tension
-        (``equilibrium``, a TowedEquilibrium, or ``device_drag_N`` and ``device_weight_N``; env needed). Returns
-        the ``DeviceEnd`` where the chain's end node, and so the CD, then sits (moving with the attachment)."""
+        every node moving with the attachment (and with the AC's acceleration ``ends.aircraft.a_ecef_mps2``); the
+        start guess is the towed statics (``equilibrium``, a TowedEquilibrium, or ``device_drag_N`` and
+        ``device_weight_N``; env needed). The CD's pull: ``device_load(r, v, a)`` -> the CD's own load in that
+        motion, m (a_own(r, v) - a) [N, ECEF] (the cable balances its negative), if given; else the statics'
+        device-end tension. Returns the ``DeviceEnd`` where the chain's end node, and so the CD, then sits
+        (moving with the attachment)."""
         check_ends(ends)
         r_att, v_att, c_ce = cable_frame(self.params, ends.aircraft)
         n = self.n_segments
@@ -206,9 +210,11 @@ class LumpedMassCable(CableModel):
             device = None
         elif mode == 'equilibrium':
             from .lumped_static import relaxed_equilibrium
-            r_all, v_att = relaxed_equilibrium(self, r_att, v_att, env, equilibrium, device_drag_N, device_weight_N)
+            a_common = np.asarray(ends.aircraft.a_ecef_mps2, dtype=float)
+            r_all, v_att = relaxed_equilibrium(self, r_att, v_att, env, equilibrium, device_drag_N, device_weight_N,
+                                               device_load=device_load, a_common_ecef_mps2=a_common)
             r, v = r_all[:-1], np.broadcast_to(v_att, (n - 1, 3))
-            device = DeviceEnd(r_all[-1], v_att, np.zeros(3))
+            device = DeviceEnd(r_all[-1], v_att, a_common)
             ends = CableEnds(ends.aircraft, device)
         else:
             raise ConfigError(f"cable initialize mode must be 'straight' or 'equilibrium', got {mode!r}")

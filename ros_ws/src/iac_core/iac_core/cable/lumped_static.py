@@ -5,17 +5,20 @@ it by millimetres, and with a segment stiffness EA/l0 (3e6 N/m at N = 20) a mill
 the continuous shape, the last segment of study 1 is slack (0 N against 3,027 N) and interior nodes accelerate at
 up to 61 m/s^2. So the chain is relaxed to its own equilibrium: the positions of nodes 1..N (N the CD end) solve
 
-    0 = T_j e_j - T_{j-1} e_{j-1} + m_j g(r_j) + D_j - 2 m_j w x v             (interior nodes j = 1..N-1)
-    F_pull = -T_{N-1} e_{N-1} + m_e g(r_N) + D_N - 2 m_e w x v                   (the CD end node)
+    0 = T_j e_j - T_{j-1} e_{j-1} + m_j (g(r_j) - 2 w x v - a) + D_j          (interior nodes j = 1..N-1)
+    F_pull = -T_{N-1} e_{N-1} + m_e (g(r_N) - 2 w x v - a) + D_N                 (the CD end node)
 
-with every node moving with the attachment (v = v_att, unaccelerated: the statics' steady, straight flight),
-T_j = EA (l_j - l0) / l0 (no damping at rest), the model's drag D_j (its tangents, l0 and l0/2 pieces) and the
-environment at the nodes; F_pull is the force the cable must exert on the CD to balance the CD's drag and net
-weight, taken from the statics' device-end tension (``statics.device_pull_ecef_N``). Newton's method on these
+with every node moving with the attachment (v = v_att, acceleration a = the AC's, ``a_common_ecef_mps2``; zero
+for the statics' steady, straight flight), T_j = EA (l_j - l0) / l0 (no damping at rest), the model's drag D_j
+(its tangents, l0 and l0/2 pieces) and the environment at the nodes; F_pull is the force the cable must exert on
+the CD: with ``device_load(r, v, a)`` (the CD's own load in that motion, m (a_own - a): its aerodynamics, weight
+and Coriolis force less its inertia; the assembly passes it) F_pull = -device_load at the CD node's position,
+re-evaluated at every iterate; else the statics' device-end tension (``statics.device_pull_ecef_N``: drag and
+net weight only). Newton's method on these
 3N equations (forward-difference Jacobian, the environment re-sampled at every iterate), in coordinates relative
 to the attachment (so rounding stays at ~1e-7 N instead of the ~1e-2 N of ECEF magnitudes), to RELAX_TOL_N.
-Not included: the CD's own Coriolis force and any common acceleration (the statics has neither; a few newtons in
-study 1, below the CD's aerodynamic uncertainty).
+Without ``device_load`` the CD's own Coriolis force and inertia are not in the pull (the statics has neither):
+3.3 N out of balance in study 1 (the AC's 0.027 m/s^2 trim acceleration on 135 kg and the Coriolis force).
 """
 from typing import Any
 
@@ -33,9 +36,11 @@ _FD_STEP_M = 1e-6          # forward-difference step of the Jacobian (tension ch
 
 
 def relaxed_equilibrium(cab: Any, r_att_ecef_m: Any, v_att_ecef_mps: Any, env: Any, equilibrium: Any = None,
-                        device_drag_N: 'float | None' = None, device_weight_N: 'float | None' = None) -> tuple:
+                        device_drag_N: 'float | None' = None, device_weight_N: 'float | None' = None,
+                        device_load: Any = None, a_common_ecef_mps2: Any = None) -> tuple:
     """(positions (N, 3) of nodes 1..N in ECEF, node velocity (3,)) of ``cab``'s static equilibrium (module
-    docstring); ``equilibrium`` (TowedEquilibrium) or the device loads give the start and the CD's pull."""
+    docstring); ``equilibrium`` (TowedEquilibrium) or the device loads give the start (and, without
+    ``device_load``, the CD's pull); ``a_common_ecef_mps2``: the common acceleration (default 0)."""
     if env is None:
         raise ConfigError("cable initialize mode='equilibrium' needs env (air density, wind, gravity)")
     r_att = np.asarray(r_att_ecef_m, dtype=float).reshape(3)
@@ -45,12 +50,15 @@ def relaxed_equilibrium(cab: Any, r_att_ecef_m: Any, v_att_ecef_mps: Any, env: A
     if equilibrium is None:
         equilibrium = equilibrium_for(cab.params, plane, device_drag_N, device_weight_N)
     guess, _ = equilibrium_points_ecef(cab.params, r_att, v_att, env, s_nodes, equilibrium=equilibrium)
+    a_common = np.zeros(3) if a_common_ecef_mps2 is None else np.asarray(a_common_ecef_mps2, dtype=float).reshape(3)
     pull = device_pull_ecef_N(equilibrium, plane)
     x = guess - r_att
     n = cab.n_segments
     for _ in range(RELAX_MAX_ITERATIONS):
         g, rho, wind, omega = env_arrays(env, np.vstack((r_att, r_att + x)), cab._omega_option)
-        fixed = _fixed_loads(cab, v_att, g, omega, pull)
+        if device_load is not None:      # at the CD node's current position (its aerodynamics move with it)
+            pull = -np.asarray(device_load(r_att + x[-1], v_att, a_common), dtype=float).reshape(3)
+        fixed = _fixed_loads(cab, v_att, g, omega, pull, a_common)
         res = _residual(cab, x, v_att, rho, wind, fixed)
         if np.abs(res).max() < RELAX_TOL_N:
             break
@@ -76,9 +84,10 @@ def relaxed_equilibrium(cab: Any, r_att_ecef_m: Any, v_att_ecef_mps: Any, env: A
     return r_att + x, v_att
 
 
-def _fixed_loads(cab, v_att, g, omega, pull):
-    """Per node (N+1, 3): weight and Coriolis force (all nodes at v_att), and -F_pull at the CD node."""
-    f = cab.node_mass_kg[:, None] * (g - 2.0 * np.cross(omega, v_att))
+def _fixed_loads(cab, v_att, g, omega, pull, a_common):
+    """Per node (N+1, 3): weight, Coriolis force and inertia (all nodes at v_att, a_common), and -F_pull at the CD
+    node."""
+    f = cab.node_mass_kg[:, None] * (g - 2.0 * np.cross(omega, v_att) - a_common)
     f[-1] -= pull
     return f
 

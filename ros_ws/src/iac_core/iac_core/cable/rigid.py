@@ -41,6 +41,11 @@ from .drag import drag_forces_core
 from .envfields import _finite, env_arrays
 
 
+# Fixed-point passes of the equilibrium start with a device load: the CD moves by |F| / k_p (~9 mm in study 1), its
+# aerodynamic load changes by ~1e-6 of itself per mm, so two passes converge to rounding; three for margin
+RIGID_START_ITERATIONS = 3
+
+
 class RigidCable(CableModel):
     """Rigid straight cable with a penalty ball joint to the CD (see the module docstring).
 
@@ -98,29 +103,41 @@ class RigidCable(CableModel):
             raise StateError(f'rigid cable has no state, got {y.size} values')
 
     def initialize(self, ends: CableEnds, env=None, mode: str = 'straight', equilibrium=None,
-                   device_drag_N: 'float | None' = None, device_weight_N: 'float | None' = None) -> 'DeviceEnd | None':
+                   device_drag_N: 'float | None' = None, device_weight_N: 'float | None' = None,
+                   device_load=None) -> 'DeviceEnd | None':
         """The cable is always the straight line of the cable frame (start near the towed equilibrium by setting
         ``params.phi_rad`` from ``statics.towed_equilibrium(...).phi_chord_rad``). 'straight': returns None (the
         CD stays where ``ends`` put it). 'equilibrium': returns the ``DeviceEnd`` at the penalty spring's static
-        offset from the tip, r_tip - F_pull / k_p, moving with the tip, where F_pull is the statics' device pull
-        (``equilibrium``, a TowedEquilibrium, or ``device_drag_N`` and ``device_weight_N``; env needed) plus the
-        CD's Coriolis force 2 M_cd w x v (steady motion with the tip)."""
+        offset from the tip, r_tip - F_pull / k_p, moving with the tip (velocity and acceleration), where F_pull
+        balances the CD's own load in that motion: -``device_load(r, v, a)`` (m (a_own(r, v) - a): its
+        aerodynamics, weight and Coriolis force less its inertia; the assembly passes it; evaluated at the offset
+        point, ``RIGID_START_ITERATIONS`` fixed-point passes), else the statics' device pull (``equilibrium``, a
+        TowedEquilibrium, or ``device_drag_N`` and ``device_weight_N``; env needed) plus the CD's Coriolis force
+        2 M_cd w x v (steady, unaccelerated motion with the tip)."""
         check_ends(ends)
         if mode not in ('straight', 'equilibrium'):
             raise ConfigError(f"cable initialize mode must be 'straight' or 'equilibrium', got {mode!r}")
         device = None
         if mode == 'equilibrium':
-            from .statics import device_pull_ecef_N, equilibrium_for, equilibrium_plane
             r_att, v_att, x_c, w = self._frame(ends)
-            plane = equilibrium_plane(r_att, v_att, env)
-            if equilibrium is None:
-                equilibrium = equilibrium_for(self.params, plane, device_drag_N, device_weight_N)
             pts, vel = self._kinematics(r_att, v_att, x_c, w)
-            # the statics' pull plus the CD's Coriolis force 2 M w x v (the statics has no Earth rotation; the CD
-            # moving steadily with the tip needs it from the cable)
-            omega = env_arrays(env, pts[-1:])[3]
-            pull = device_pull_ecef_N(equilibrium, plane) + 2.0 * self.device_mass_kg * np.cross(omega, vel[-1])
-            device = DeviceEnd(pts[-1] - pull / self.k_p_Npm, vel[-1], np.zeros(3))
+            if device_load is not None:
+                a_tip = np.asarray(ends.aircraft.a_ecef_mps2, dtype=float) + self._point_accel(ends, x_c, w)[-1]
+                r_cd = pts[-1]
+                for _ in range(RIGID_START_ITERATIONS):   # the CD's aerodynamics at its own point (mm away)
+                    pull = -np.asarray(device_load(r_cd, vel[-1], a_tip), dtype=float).reshape(3)
+                    r_cd = pts[-1] - pull / self.k_p_Npm
+                device = DeviceEnd(r_cd, vel[-1], a_tip)
+            else:
+                from .statics import device_pull_ecef_N, equilibrium_for, equilibrium_plane
+                plane = equilibrium_plane(r_att, v_att, env)
+                if equilibrium is None:
+                    equilibrium = equilibrium_for(self.params, plane, device_drag_N, device_weight_N)
+                # the statics' pull plus the CD's Coriolis force 2 M w x v (the statics has no Earth rotation; the
+                # CD moving steadily with the tip needs it from the cable)
+                omega = env_arrays(env, pts[-1:])[3]
+                pull = device_pull_ecef_N(equilibrium, plane) + 2.0 * self.device_mass_kg * np.cross(omega, vel[-1])
+                device = DeviceEnd(pts[-1] - pull / self.k_p_Npm, vel[-1], np.zeros(3))
             ends = CableEnds(ends.aircraft, device)
         self._last_ends = ends
         return device
