@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
 """Run a scenario of the in-air-capturing simulation and record it.
 
-    run_sim.py --scenario <name|path> --out <dir> [--mode processes|single|monolithic] [--duration S]
+    run_sim.py --scenario <name|path> --out <dir> [--mode processes|single|batch|monolithic] [--duration S]
                [--macro-step S] [--set key=value ...] [--domain-id N] [--storage mcap|sqlite3]
                [--step-timeout S] [--startup-timeout S] [--stop-grace S]   (docs/reliability.md)
 
 processes (default): every node its own OS process, lock-stepped by the clock master over ROS 2 (loopback only).
-single: the same node classes in one process (one wait set). monolithic: the iac_core reference runner without
-ROS, writing the same topics into a bag. ``--scenario skeleton`` runs the physics-free lock-step skeleton (same
-topology and message sizes as study 2; the benchmark baseline).
+single: the same node classes in one process (one wait set). batch: the same node classes in one process,
+without DDS or an rclpy context (no ROS domain used; the records bit-identical to the other modes').
+monolithic: the iac_core reference runner without ROS, writing the same topics into a bag. ``--scenario skeleton``
+runs the physics-free lock-step skeleton (same topology and message sizes as study 2; the benchmark baseline).
 
 The scenario is validated once and its models assembled once (the cable equilibrium included); every participant
 gets its resolved configuration as <out>/config/<name>.json (one parameter, config_file) and re-reads nothing.
@@ -33,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if os.environ.get('IAC_MULTI_HOST') != '1':
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 SKELETON = 'skeleton'
-MODES = ('processes', 'single', 'monolithic')
+MODES = ('processes', 'single', 'batch', 'monolithic')
 
 
 class RunError(Exception):
@@ -70,6 +71,9 @@ def parse_args(argv):
     ap.add_argument('--startup-timeout', type=float, default=60.0, help='all participants must register within [s]')
     ap.add_argument('--stop-grace', type=float, default=5.0,
                     help='after the run ended, time the nodes get to exit by themselves before SIGTERM/SIGKILL [s]')
+    ap.add_argument('--real-time-factor', type=float, metavar='X',
+                    help='hold sim time / wall time at X (e.g. 1 for real time: free-running external nodes, '
+                         'hardware in the loop); default: as fast as possible')
     ap.add_argument('--no-progress', action='store_true', help='no progress output')
     ap.add_argument('--cable-points', type=int, default=21, help='skeleton only: cable interpolation points')
     ap.add_argument('--skeleton-fault', action='append', default=[], metavar='VEHICLE:PARAM=STEP',
@@ -77,6 +81,13 @@ def parse_args(argv):
     args = ap.parse_args(argv)
     if args.domain_id is not None and not 0 <= args.domain_id <= 101:
         ap.error(f'--domain-id must be in 0..101 (Fast DDS default ports), got {args.domain_id}')
+    x = args.real_time_factor
+    if x is not None:
+        if not (math.isfinite(x) and 1e-3 <= x <= 1e3):
+            ap.error(f'--real-time-factor must be a number in [0.001, 1000], got {x}')
+        if args.mode == 'monolithic':
+            ap.error('--real-time-factor paces the lock-step clock: it applies to processes, single and batch mode, '
+                     'not to the monolithic reference')
     for name in ('step_timeout', 'startup_timeout', 'stop_grace'):
         v = getattr(args, name)
         if not (math.isfinite(v) and v >= 0.1):
@@ -129,15 +140,19 @@ def resolve(args, out):
         return _skeleton(args, out)
     from iac_core.assembly import assemble
     from iac_guidance.law import check_guidance
-    from iac_runtime.graph import node_specs, participant_configs
+    from iac_runtime.graph import external_specs, node_specs, participant_configs
     from iac_scenario.loader import Timing, load_scenario, scenario_yaml
     scen = load_scenario(args.scenario, args.set, Timing(args.macro_step_ns, args.duration_ns))
+    ext = [g.name for g in scen.guidance if g.external]
+    if ext and args.mode == 'batch':
+        raise RunError(f'guidance {", ".join(ext)}: an external controller is a node outside the run, and batch mode '
+                       'has no DDS; use --mode processes or single')
     sf = out / 'scenario.yaml'
     sf.write_text(scenario_yaml(scen))
     if args.mode == 'monolithic':
         check_guidance(scen)
     assembly = assemble(scen)
-    specs = [] if args.mode == 'monolithic' else node_specs(participant_configs(assembly))
+    specs = [] if args.mode == 'monolithic' else node_specs(participant_configs(assembly)) + external_specs(scen)
     return Resolved(specs, scen.macro_step_ns, scen.n_steps, sf, scen.name, args.storage or str(scen.recording.storage),
                     scen, assembly)
 
@@ -187,7 +202,8 @@ def run_distributed(args, r, out, domain, summary):
     from iac_runtime.supervisor import Progress, Supervisor, make_plan, run_cpu_per_step_us
     plan = make_plan(r.specs, out_dir=out, dt_ns=r.dt_ns, last_step=r.last_step, storage=r.storage,
                      scenario_file=r.scenario_file, scenario_name=r.name, mode=args.mode,
-                     step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout)
+                     step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout,
+                     real_time_factor=args.real_time_factor or 0.0)
     progress = Progress(r.last_step * r.dt_ns / NS_PER_S, enabled=not args.no_progress)
     sup = Supervisor(plan, out, mode=args.mode, domain_id=domain, progress=progress, stop_grace_s=args.stop_grace)
     res = sup.run()
@@ -196,6 +212,9 @@ def run_distributed(args, r, out, domain, summary):
     summary['cpu_per_step_us'] = run_cpu_per_step_us(res.stats, res.status.get('steps_completed'))
     t_tick = res.status.get('first_tick_unix_s')
     summary['startup_s'] = t_tick - T_START if t_tick else None
+    if args.real_time_factor:
+        summary['real_time_factor_target'] = args.real_time_factor
+        summary['pacing_late_steps'] = res.status.get('pacing_late_steps')
     return {'state': res.state, 'message': res.message, 'exit_code': res.exit_code, 'status': res.status}
 
 
@@ -212,7 +231,9 @@ def main(argv=None):
         from iac_core.constants import NS_PER_S
         out.mkdir(parents=True, exist_ok=True)
         domain = args.domain_id
-        if domain is None:
+        if args.mode in ('batch', 'monolithic'):
+            domain = None      # no DDS in these modes: no domain is used (summary.json: null)
+        elif domain is None:
             domain = int(os.environ['ROS_DOMAIN_ID']) if os.environ.get('ROS_DOMAIN_ID') else 1 + os.getpid() % 100
         # validate the scenario before touching anything in --out (a bad scenario starts nothing, deletes nothing)
         r = resolve(args, out)
@@ -253,6 +274,10 @@ def main(argv=None):
             early = f'; {res["message"]}' if 'ended early' in (res.get('message') or '') else ''
             print(f'run_sim: done: {steps} steps, {wall:.2f} s wall, real-time factor '
                   f'{summary["real_time_factor"] or 0:.2f}; {out / "summary.json"}{early}', file=sys.stderr)
+            if summary.get('pacing_late_steps'):
+                print(f'run_sim: warning: the run could not hold the real-time factor '
+                      f'{args.real_time_factor:g}: {summary["pacing_late_steps"]} steps began more than one '
+                      f'macro step late', file=sys.stderr)
         return res['exit_code']
     except RunError as exc:
         print(f'run_sim: error: {exc}', file=sys.stderr)

@@ -248,6 +248,9 @@ class EnvironmentSpec:
     earth_rotation: bool = True
     flat_earth: GeodeticPoint | None = None
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # Dryden turbulence and 1-cosine gusts (iac_core.turbulence.TurbulenceConfig, its origin resolved by the
+    # scenario layer); None: no turbulence
+    turbulence: Any = None
 
 
 @dataclass(frozen=True)
@@ -320,10 +323,11 @@ class SensorSpec:
 @dataclass(frozen=True)
 class GuidanceSpec:
     name: str
-    plugin: str                      # 'package.module:Class'
+    plugin: str                      # 'package.module:Class' ('' for an external controller)
     mode: GuidanceMode = GuidanceMode.LOCKSTEP
     controls: tuple[str, ...] = ()   # vehicle names whose /<name>/command it publishes
     parameters: FrozenMap = field(default_factory=FrozenMap)
+    external: bool = False           # a node started by the user (any rclpy node), not by run_sim
 
 
 @dataclass(frozen=True)
