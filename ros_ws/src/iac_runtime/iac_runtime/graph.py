@@ -85,9 +85,12 @@ def _vehicle_config(assembly: Assembly, name: str) -> VehicleConfig:
     role = CableEndRole.AIRCRAFT if name == link[0] else (CableEndRole.DEVICE if name == link[1] else None)
     f0 = assembly.initial_forces.get(name)
     g = sc.guidance_of(name)
+    m_end = 0.0
+    if role is not None and assembly.cable is not None:
+        m_end = float(assembly.cable.end_masses_kg[0 if role == CableEndRole.AIRCRAFT else 1])
     return VehicleConfig(name, sc.macro_step_ns, b.spec, sc.environment, tuple(float(x) for x in b.x0),
                          None if f0 is None else tuple(float(x) for x in f0), role, CABLE_NAME,
-                         None if g is None else g.mode)
+                         None if g is None else g.mode, cable_end_mass_kg=m_end)
 
 
 def _cable_config(assembly: Assembly) -> CableConfig:

@@ -90,6 +90,7 @@ class VehicleConfig:
     cable: str = 'cable'                            # the cable participant's name (its topics)
     guidance: GuidanceMode | None = None            # the mode of the guidance that controls it (None: schedule)
     ground_alt_m: float = GROUND_ALT_M
+    cable_end_mass_kg: float = 0.0                  # cable mass riding on it (CableModel.end_masses_kg), its inertia
 
     @property
     def type(self) -> VehicleType:

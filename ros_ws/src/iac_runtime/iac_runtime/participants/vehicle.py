@@ -83,6 +83,9 @@ class VehicleCore:
         self.ground_alt_m = float(cfg.ground_alt_m)
         self.role = cfg.cable_role
         self.initial_force = None if cfg.initial_force_ecef_N is None else np.array(cfg.initial_force_ecef_N)
+        # the cable's mass riding on this vehicle (e.g. the lumped rope's end half segment): integrated with the
+        # vehicle's own (iac_core CableModel.end_masses_kg; dynamics.step(..., added_mass_kg=))
+        self.added_mass_kg = float(cfg.cable_end_mass_kg)
         self.prev_env = None
         self.prev_force = None          # force model of step k-1 (callable f(tau, x)) or None
         self.cmd = None                 # CommandResult of the current step
@@ -159,7 +162,7 @@ class VehicleCore:
         else:
             cmd = self.cp.prev
         f_ext = self._force_at_tick(k)
-        o = vehicle_outputs(t_s, self.x, self.model, cmd, env, f_ext)
+        o = vehicle_outputs(t_s, self.x, self.model, cmd, env, f_ext, self.added_mass_kg)
         if self.monitor is not None:
             self.new_warnings.extend(self.monitor.check(k, t_s, o))
         # the flag of the command in effect at t_k: guided vehicles fly cp.prev = the result of step k-1
@@ -191,7 +194,7 @@ class VehicleCore:
         if last:
             return
         try:
-            x_new = dyn_step(t_s, self.dt_s, self.x, self.model, self.cmd.command, env, f_ext)
+            x_new = dyn_step(t_s, self.dt_s, self.x, self.model, self.cmd.command, env, f_ext, self.added_mass_kg)
         except StateError:
             raise                              # already names the vehicle and the time
         except IacError as e:                  # e.g. an RK stage left the linearized environment (inf position)
