@@ -180,9 +180,13 @@ def test_warnings_round_trip_through_status_entries():
 def test_aircraft_at_20_m_puts_the_cd_below_the_ground_refused():
     """Issue 10: an AC at 20 m put the CD 44 m below ground at step 0 and was accepted (study 2's slow tow; the
     modal beam refuses that equilibrium already for its deflection, the rigid and lumped cables place the CD)."""
-    for model in ('rigid', 'lumped_mass'):
-        with pytest.raises(ScenarioError, match=r'vehicles\.cd\.initial: cd starts 44\.[0-9]+ m below the ground'):
-            assemble(load_scenario('study2_formation', ['vehicles.ac.initial.alt_m=20', f'cable.model={model}']))
+    with pytest.raises(ScenarioError, match=r'vehicles\.cd\.initial: cd starts 44\.[0-9]+ m below the ground'):
+        assemble(load_scenario('study2_formation', ['vehicles.ac.initial.alt_m=20', 'cable.model=rigid']))
+    # the lumped mass relaxes its chain to its own static equilibrium first (lumped-rigid branch): at 20 m in sea-level
+    # air that chain has no equilibrium above the ground and its Newton iteration is refused before the placement
+    with pytest.raises(ScenarioError, match=r'cable: cannot build the lumped_mass cable \(equilibrium\): '
+                                            r'lumped_mass equilibrium: Newton did not converge'):
+        assemble(load_scenario('study2_formation', ['vehicles.ac.initial.alt_m=20', 'cable.model=lumped_mass']))
     # (a geodetic vehicle below the ground is refused by the loader already; the assembly adds what it places)
 
 
