@@ -182,9 +182,9 @@ def test_aircraft_at_20_m_puts_the_cd_below_the_ground_refused():
     modal beam refuses that equilibrium already for its deflection, the rigid and lumped cables place the CD)."""
     with pytest.raises(ScenarioError, match=r'vehicles\.cd\.initial: cd starts 44\.[0-9]+ m below the ground'):
         assemble(load_scenario('study2_formation', ['vehicles.ac.initial.alt_m=20', 'cable.model=rigid']))
-    # the lumped mass relaxes its chain to its own static equilibrium first (lumped-rigid branch): for this case (140 m/s
-    # in sea-level air) its Newton iteration does not converge (imbalance ~10 kN) and the scenario is refused there,
-    # before the CD placement's ground check could name the ground
+    # the lumped mass relaxes its chain to its own static equilibrium first (lumped-rigid branch): for this case
+    # (140 m/s in sea-level air) its Newton iteration does not converge (imbalance ~10 kN) and the scenario is
+    # refused there, before the CD placement's ground check could name the ground
     with pytest.raises(ScenarioError, match=r'cable: cannot build the lumped_mass cable \(equilibrium\): '
                                             r'lumped_mass equilibrium: Newton did not converge'):
         assemble(load_scenario('study2_formation', ['vehicles.ac.initial.alt_m=20', 'cable.model=lumped_mass']))
