@@ -3,5 +3,16 @@ so parallel runs on one machine cannot cross-talk (see docs/architecture.md, "Is
 import os
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-# Fast DDS on Linux supports domain ids 0..101 with default ports; 0 is everyone's default, so avoid it.
-os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+
+from iac_sim.domain_lease import acquire as _acquire_domain  # noqa: E402
+
+# The session's ROS domain: $ROS_DOMAIN_ID (else 1 + pid % 100; 0 is everyone's default) if no other session on this
+# machine holds its lease, else the first free id (iac_sim.domain_lease); held until the session ends. Runs of the
+# integration tests lease their own domains too (reliability_tools.Run).
+_SESSION_DOMAIN = _acquire_domain(preferred=int(os.environ.get('ROS_DOMAIN_ID') or 1 + os.getpid() % 100))
+os.environ['ROS_DOMAIN_ID'] = str(_SESSION_DOMAIN.domain)
+
+
+def pytest_configure(config):
+    config.addinivalue_line('markers', 'ros: starts ROS 2 processes (DDS participants) on a leased domain')
+    config.addinivalue_line('markers', 'netns: creates network namespaces (needs root and ip netns)')

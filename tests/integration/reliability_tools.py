@@ -15,6 +15,7 @@ from pathlib import Path
 import yaml
 from rosbags.highlevel import AnyReader
 
+from iac_sim.domain_lease import acquire as acquire_domain
 from iac_sim.guidance import GuidanceLaw
 
 HERE = Path(__file__).resolve().parent
@@ -98,7 +99,8 @@ _DOMAIN_BASE = int(os.environ['ROS_DOMAIN_ID'])
 
 
 def domain(offset=0):
-    """A ROS domain id in 1..100 distinct per offset (conftest's id for offset 0)."""
+    """A ROS domain id in 1..100 distinct per offset (conftest's id for offset 0): the id a Run prefers; it runs on
+    it if no other session holds its lease (iac_sim.domain_lease), else on a free one."""
     return 1 + (_DOMAIN_BASE - 1 + offset) % 100
 
 
@@ -159,10 +161,14 @@ class Run:
 
     def __init__(self, out, *args, scenario=SCENARIO, duration=5.0, dom=None, env=None):
         self.out = Path(out)
+        # a domain no other run of a test session on this machine uses (two runs on one domain cross-talk: the
+        # cause of the rare "already registered" failure while other sessions ran the tests); released by finish()
+        self.lease = acquire_domain(preferred=domain() if dom is None else dom)
+        self.domain = self.lease.domain
         env = dict(env or {}, PYTHONPATH=os.pathsep.join([str(HERE)] + ([os.environ['PYTHONPATH']]
                                                                        if os.environ.get('PYTHONPATH') else [])))
         argv = [sys.executable, str(RUN_SIM), '--scenario', scenario, '--out', str(out), '--no-progress',
-                '--domain-id', str(domain() if dom is None else dom), '--step-timeout', str(STEP_TIMEOUT_S),
+                '--domain-id', str(self.domain), '--step-timeout', str(STEP_TIMEOUT_S),
                 '--stop-grace', str(STOP_GRACE_S), *map(str, args)]
         if duration is not None:
             argv += ['--duration', str(duration)]
@@ -212,6 +218,9 @@ class Run:
                 except ProcessLookupError:
                     pass
             raise
+        finally:
+            if self.p.poll() is not None:
+                self.lease.release()
         lines = [l for l in err.strip().splitlines() if l.strip()]
         return self.p.returncode, (lines[-1] if lines else ''), err
 

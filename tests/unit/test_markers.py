@@ -129,8 +129,14 @@ def small_bag(tmp_path_factory):
     return p, tr
 
 
+_LEASES = []
+
+
 def _domain(offset):
-    return str((int(os.environ.get('ROS_DOMAIN_ID', '1')) + offset) % 100 + 1)
+    """A domain no other test session uses (iac_sim.domain_lease), preferably base + offset; held to the end."""
+    from iac_sim.domain_lease import acquire
+    _LEASES.append(acquire(preferred=(int(os.environ.get('ROS_DOMAIN_ID', '1')) + offset) % 100 + 1))
+    return str(_LEASES[-1].domain)
 
 
 def test_play_bag_republishes_states_clock_and_markers(small_bag):
