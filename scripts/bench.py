@@ -64,7 +64,9 @@ def run_case(name, args, out_root):
 def wait_strategies(n, domain):
     """Round-trip costs of the three wait strategies (iac_sim.waitbench, two processes each)."""
     from iac_sim.waitbench import STRATEGIES
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    from iac_sim.dds_profile import apply as apply_dds_profile
+    apply_dds_profile(env)   # the run's loopback-only DDS profile (as every run gets it from the supervisor)
     out = {}
     for strat in STRATEGIES:
         b = subprocess.Popen([sys.executable, '-m', 'iac_sim.waitbench', 'b', strat, str(n)], env=env,

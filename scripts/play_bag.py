@@ -116,6 +116,12 @@ def main(argv=None):
                           durability=DurabilityPolicy.VOLATILE)
     qos_latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    from iac_core.errors import ConfigError
+    from iac_sim.dds_profile import apply as apply_dds_profile
+    try:
+        apply_dds_profile()  # the runtime's loopback-only DDS profile (unless IAC_MULTI_HOST=1)
+    except ConfigError as e:
+        return _fail(str(e))
     rclpy.init(args=None)
     node = rclpy.create_node('play_bag')
     code = 0

@@ -13,8 +13,9 @@ topology and message sizes as study 2; the benchmark baseline).
 Writes <out>/bag (rosbag2, MCAP by default) and <out>/summary.json (scenario, mode, steps, wall time, real-time
 factor, final states, min LV-CD distance, exit status); logs of each node in <out>/logs/. Exits 0 on success,
 non-zero with a one-line reason on stderr otherwise (130 on Ctrl-C, after finalizing the bag).
-Multi-host runs are an explicit opt-in (docs/architecture.md): IAC_MULTI_HOST=1 keeps the caller's
-ROS_AUTOMATIC_DISCOVERY_RANGE; otherwise discovery is forced to LOCALHOST.
+Every process of a run gets the loopback-only DDS profile (iac_sim.dds_profile: every socket on 127.0.0.1).
+Multi-host runs are an explicit opt-in (docs/architecture.md, "Isolation and multi-host"): IAC_MULTI_HOST=1 with
+IAC_MULTI_HOST_INTERFACES and IAC_MULTI_HOST_PEERS.
 """
 import argparse
 import json
@@ -189,6 +190,8 @@ def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     out = Path(args.out).resolve()
     try:
+        from iac_sim.dds_profile import settings_from_env
+        settings_from_env()    # IAC_MULTI_HOST settings (docs/architecture.md): checked before anything is created
         out.mkdir(parents=True, exist_ok=True)
         domain = args.domain_id
         if domain is None:

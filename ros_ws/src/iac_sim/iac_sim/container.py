@@ -48,7 +48,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog='python -m iac_sim.container', description=__doc__.split('\n\n')[0])
     ap.add_argument('--plan', required=True, help='run plan JSON written by scripts/run_sim.py')
     args, _ = ap.parse_known_args(argv)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from .dds_profile import apply as apply_dds_profile
+    try:
+        apply_dds_profile()  # loopback-only sockets unless IAC_MULTI_HOST=1 (unchanged when run_sim set it)
+    except Exception as exc:  # noqa: BLE001 -- ConfigError: one line for run_sim
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        return 2
     with open(args.plan) as f:
         plan = json.load(f)
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)

@@ -961,7 +961,12 @@ def participant_main(factory, argv=None):
     """``main()`` of a node module: init rclpy from argv (``--ros-args ...``), build the agent with
     ``factory()``, run it, and return the process exit code (1 with a one-line reason on failure)."""
     argv = list(sys.argv if argv is None else argv)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from .dds_profile import apply as apply_dds_profile
+    try:
+        apply_dds_profile()  # loopback-only sockets unless IAC_MULTI_HOST=1 (unchanged when run_sim set it)
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        return 2
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     agent = None
     prof_dir = os.environ.get('IAC_PROFILE_DIR')   # developer aid: cProfile each process into this directory

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import yaml
 
+from . import dds_profile
 from .lockstep import NS_PER_S, NodeSpec, params_file_dict
 from .recorder import topic_entry
 
@@ -208,8 +209,7 @@ class Supervisor:
 
     def env(self):
         env = dict(os.environ)
-        if env.get('IAC_MULTI_HOST') != '1':
-            env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        dds_profile.apply(env, profile_dir=self.out_dir)   # loopback-only sockets unless IAC_MULTI_HOST=1
         if self.domain_id is not None:
             env['ROS_DOMAIN_ID'] = str(self.domain_id)
         env['IAC_PARENT_PID'] = str(os.getpid())

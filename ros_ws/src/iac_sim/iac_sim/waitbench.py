@@ -20,7 +20,8 @@ def main(argv=None):
     role, strategy, n = argv[0], argv[1], int(argv[2])
     if role not in ('a', 'b') or strategy not in STRATEGIES or n < 1:
         raise SystemExit(f'usage: python -m iac_sim.waitbench a|b {"|".join(STRATEGIES)} N')
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from iac_sim.dds_profile import apply as apply_dds_profile
+    apply_dds_profile()      # the run's loopback-only profile (so the numbers are those of a run)
     import rclpy
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
