@@ -229,6 +229,9 @@ def main(argv=None):
                         'steps': steps, 'sim_time_s': sim, 'wall_time_s': wall,
                         'steps_per_s': steps / wall if wall > 0 else None,
                         'real_time_factor': sim / wall if wall > 0 else None})
+        if args.mode != 'monolithic' and (out / 'bag').is_dir():   # a killed recorder: complete its bag
+            from iac_sim.bag_repair import recover_after_run
+            summary.update(recover_after_run(out / 'bag'))
         if (out / 'bag' / 'metadata.yaml').exists():
             try:
                 summary['final_states'], summary['min_lv_cd_distance'] = bag_summary(out / 'bag')

@@ -4,11 +4,11 @@ Every case starts ``scripts/run_sim.py`` as a user does (processes mode, the rea
 lv, ac, cd, cable, lv_cd_distance sensor, recorder -- each its own OS process) and checks, from outside:
 the exit code and the one-line reason on stderr (contract: docs/runtime-contract.md sec. 6), the bag (decoded with
 rosbags alone: every per-step topic holds exactly the steps 0..n-1, n >= the steps completed before the fault --
-nothing completed is lost), and the process tree (read from /proc: no process of the run -- no member of the
-process groups run_sim created -- is left). Truths: the lock-step protocol's definition (docs/architecture.md:
+nothing completed is lost; a killed recorder's bag is completed by run_sim), and the process tree (read from /proc:
+no process of the run -- no member of the process groups run_sim created -- is left). Truths: the lock-step protocol's definition (docs/architecture.md:
 t_k = k dt exactly, one message per data topic and step) and POSIX signal semantics (SIGKILL cannot be caught,
 SIGSTOP freezes a process without it noticing: the model of a hang).
-Each run uses its own ROS_DOMAIN_ID (derived from the one tests/conftest.py chose).
+Each run uses its own ROS_DOMAIN_ID (leased: no other test session on the machine uses it; reliability_tools.Run).
 """
 import json
 import os
@@ -103,11 +103,16 @@ def test_node_killed_or_hung_mid_run_is_named_and_nothing_is_lost(fault_results,
     assert summary['exit_status'] == 1 and summary['state'] == 'failed'
     assert r['left'] == [] and len(r['pgids']) >= 8, (r['left'], r['pgids'])   # all 8 node groups seen, none left
     if fault == 'kill' and node == 'recorder':
-        # the one documented exception: a SIGKILLed recorder cannot finalize its own bag
-        assert not (out / 'bag' / 'metadata.yaml').exists()
-        return
+        # the recorder could not finalize its bag: run_sim completed it (iac_sim.bag_repair; before: no
+        # metadata.yaml, nothing readable)
+        rec = summary['bag_recovery']
+        assert rec['repaired'] and rec['metadata_rebuilt'], rec
+        assert 'the recorder did not finalize the bag; recovered' in err
+    else:
+        assert 'bag_recovery' not in summary, summary
     assert (out / 'bag' / 'metadata.yaml').exists()
     n = bag_steps(out / 'bag')
     assert n >= r['done_before'], (n, r['done_before'])   # every step completed before the fault is in the bag
+    assert n >= summary['steps'], (n, summary['steps'])   # and every step the run reports completed
     if node != 'clock_master':     # (a dead/hung master's last status.json is up to 0.5 s old: no upper bound)
         assert n <= summary['steps'] + 1                  # at most the step in flight beyond the completed ones

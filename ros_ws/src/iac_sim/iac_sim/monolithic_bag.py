@@ -58,8 +58,9 @@ def write_bag(scenario, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, mar
     """Run the monolithic reference of ``scenario`` (Scenario, name or path) and write ``<out_dir>/<bag_name>``.
 
     Returns {'steps', 'bag', 'wall_s', 'topics', 'messages'}."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
     from iac_vehicle_nodes.core import DistanceSensorCore
+
+    from .bag_writer import BagWriter
     t0 = time.perf_counter()
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     b = build(sc)
@@ -68,8 +69,7 @@ def write_bag(scenario, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, mar
     bag = Path(out_dir) / bag_name
     if bag.exists():
         raise FileExistsError(f'{bag} exists already; choose a new directory')
-    plugin = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}[storage]
-    writer = Writer(bag, version=BAG_VERSION, storage_plugin=plugin)
+    writer = BagWriter(bag, storage=storage)     # rosbag2 Jazzy metadata, as the recorder's bags (no publishers)
     writer.open()
     n_msgs = 0
     try:

@@ -14,6 +14,9 @@
   (``custom_data``: iac.scenario_name, iac.software_version, iac.mode).
 * Always finalized: on the run's final status (DONE / FAILED / STOPPED), on SIGINT/SIGTERM and when the
   process fails, the writer is closed (MCAP summary / SQLite metadata written).
+* Crash tolerant (``iac_sim.bag_writer``): step k is flushed to the file before it is acknowledged, so after a
+  SIGKILL of the recorder the file holds every acknowledged step; run_sim then completes the bag
+  (``iac_sim.bag_repair.recover``). Bag metadata as rosbag2 Jazzy writes it (offered QoS, type hashes, ros_distro).
 
 Parameters: bag_path (string, must not exist), storage ('mcap' | 'sqlite3'), topics (string[] of
 ``"<topic>|<pkg/msg/Type>|<per_step 0|1>"``), scenario_file, scenario_name, software_version, mode,
@@ -24,7 +27,7 @@ import os
 from pathlib import Path
 
 from rclpy.parameter import Parameter
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosgraph_msgs.msg import Clock
 
@@ -32,6 +35,7 @@ from iac_core.errors import ConfigError
 from iac_interfaces.msg import RunStatus
 
 from . import topics as T
+from .bag_writer import BagWriter, graph_lookup
 from .cdr import canonical, decoder, encoder
 from .interfaces import interface_msg_dir, make_typestore  # noqa: F401  (re-exported)
 from .markers import MARKER_TOPIC, LocalTangentPlane, marker_array_cdr, markers_from_messages
@@ -111,7 +115,8 @@ class Recorder(Participant):
             raise ConfigError(f'{self.name}: a topic is listed twice in topics: {entries}')
 
         self.typestore = make_typestore()
-        self.writer = Writer(self.bag_path, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+        # crash-tolerant writer, rosbag2 Jazzy metadata (offered QoS and type hashes from the graph): bag_writer
+        self.writer = BagWriter(self.bag_path, storage=storage, offered=graph_lookup(self.node))
         self.writer.open()
         self._open = True
         self.n_written = 0
@@ -144,6 +149,10 @@ class Recorder(Participant):
         for topic, value in ((T.SCENARIO, text), (T.VERSION, version)):
             conn = self.writer.add_connection(topic, 'std_msgs/msg/String', typestore=self.typestore)
             self.writer.write(conn, 0, self.typestore.serialize_cdr(string_t(data=value), 'std_msgs/msg/String'))
+        self.writer.flush()
+
+    def on_start(self, dt_ns, last_step):
+        self.writer.look_up_offered()     # every publisher is matched now (bag metadata: their QoS and type hash)
 
     def _write_now(self, conn, item):
         if self._open:
@@ -151,6 +160,7 @@ class Recorder(Participant):
             data = item if isinstance(item, (bytes, bytearray, memoryview)) else encoder(cls)(item)
             self.writer.write(conn, stamp_of(item), canonical(data, cls))
             self.n_written += 1
+            self.writer.flush()      # a status is on disk as soon as it arrived
 
     def on_step(self, k, t_ns, inputs):
         write, conns = self.writer.write, self._conns
@@ -160,6 +170,7 @@ class Recorder(Participant):
         self.n_written += len(inputs)
         if self._marker_conn is not None and k % self.markers_every == 0:
             self._write_markers(t_ns, inputs)
+        self.writer.flush()          # step k is on disk (survives a kill of this process) before it is acknowledged
 
     def _write_markers(self, t_ns, inputs):
         """/viz/markers of step k from the step's states (a deterministic function of the recorded bytes); the

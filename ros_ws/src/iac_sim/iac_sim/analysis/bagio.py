@@ -138,6 +138,9 @@ def resolve_bag_path(path):
     if p.is_file():
         if p.suffix in ('.mcap', '.db3') and (p.parent / 'metadata.yaml').is_file():
             return p.parent
+        if p.suffix in ('.mcap', '.db3'):
+            raise BagError(f'{p.parent}: bag not finalized (no metadata.yaml: its writer was stopped hard); repair '
+                           f'it with scripts/repair_bag.py {p.parent}')
         raise BagError(f'{p}: not a rosbag2 bag (expected a bag directory with metadata.yaml)')
     if (p / 'metadata.yaml').is_file():
         return p
@@ -146,6 +149,9 @@ def resolve_bag_path(path):
         return inner[0]
     if len(inner) > 1:
         raise BagError(f'{p}: holds {len(inner)} bags ({", ".join(d.name for d in inner)}); name one')
+    if any(f.suffix in ('.mcap', '.db3') for f in p.iterdir()):     # a bag nobody finalized (hard stop)
+        raise BagError(f'{p}: bag not finalized (no metadata.yaml: its writer was stopped hard); repair it with '
+                       f'scripts/repair_bag.py {p}')
     raise BagError(f'{p}: not a rosbag2 bag (no metadata.yaml)')
 
 
