@@ -54,6 +54,9 @@ def parse_args(argv):
                     help='after the run ended, time the nodes get to exit by themselves before SIGTERM/SIGKILL [s]')
     ap.add_argument('--no-progress', action='store_true', help='no progress output')
     ap.add_argument('--cable-points', type=int, default=21, help='skeleton only: cable interpolation points')
+    ap.add_argument('--remote', default='', metavar='NAMES',
+                    help='participants started on another host by scripts/run_remote.py (comma separated; needs '
+                         'IAC_MULTI_HOST=1: docs/architecture.md, "Isolation and multi-host")')
     ap.add_argument('--skeleton-fault', action='append', default=[], metavar='VEHICLE:PARAM=STEP',
                     help='skeleton only, for tests: fail_at_step / exit_at_step / mute_at_step of a vehicle')
     args = ap.parse_args(argv)
@@ -214,8 +217,10 @@ def main(argv=None):
                              scenario_file=sf, scenario_name=name, mode=args.mode,
                              step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout)
             progress = Progress(last_step * dt_ns / NS_PER_S, enabled=not args.no_progress)
+            from iac_sim.remote import check_remote_names
+            remote = check_remote_names(plan, args.remote.split(','), '--remote', args.mode)   # run elsewhere
             sup = Supervisor(plan, out, mode=args.mode, domain_id=domain, progress=progress,
-                             stop_grace_s=args.stop_grace)
+                             stop_grace_s=args.stop_grace, omit=remote)
             res = sup.run()
             summary['exit_codes'] = res['exit_codes']
             summary['cpu_total_s'] = res['cpu_total_s']
