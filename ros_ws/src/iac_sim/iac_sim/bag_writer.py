@@ -180,7 +180,9 @@ class McapFile:
         self.schema_records: List[bytes] = []
         self.channel_records: List[bytes] = []
         self.chunk_indexes: List[bytes] = []
-        self.pre = bytearray()           # schema/channel records to go before the next chunk
+        self.pre = bytearray()           # schema/channel/metadata records to go before the next chunk
+        self.pre_metadata: List[Tuple[int, int, str]] = []    # (position in pre, length, name) of metadata records
+        self.metadata_index: List[Tuple[int, int, str]] = []  # (file offset, length, name) of those written
         self.chunk = bytearray()         # message records of the pending chunk
         self.chunk_index: Dict[int, List[Tuple[int, int]]] = {}
         self.chunk_t = [2**63 - 1, 0]
@@ -212,7 +214,9 @@ class McapFile:
         self.channel_counts.setdefault(t.id, 0)
 
     def custom_data(self, d: Dict[str, str]):
-        self.pre += _record(OP_METADATA, _string(CUSTOM_DATA_RECORD) + _string_map(d))
+        rec = _record(OP_METADATA, _string(CUSTOM_DATA_RECORD) + _string_map(d))
+        self.pre_metadata.append((len(self.pre), len(rec), CUSTOM_DATA_RECORD))
+        self.pre += rec
 
     def message(self, channel_id: int, t_ns: int, data):
         chunk = self.chunk
@@ -230,7 +234,9 @@ class McapFile:
 
     def flush(self):
         out = bytearray(self.pre)
+        self.metadata_index += [(self.offset + pos, n, name) for pos, n, name in self.pre_metadata]
         self.pre = bytearray()
+        self.pre_metadata = []
         if self.chunk:
             records = bytes(self.chunk)
             t0, t1 = self.chunk_t
@@ -278,13 +284,15 @@ class McapFile:
         group(OP_SCHEMA, self.schema_records)
         group(OP_CHANNEL, self.channel_records)
         group(OP_CHUNK_INDEX, self.chunk_indexes)
-        group(OP_METADATA_INDEX, [_record(OP_METADATA_INDEX, _U64.pack(meta_start) + _U64.pack(len(meta))
-                                          + _string('rosbag2'))])
+        self.metadata_index.append((meta_start, len(meta), 'rosbag2'))
+        group(OP_METADATA_INDEX, [_record(OP_METADATA_INDEX, _U64.pack(o) + _U64.pack(n) + _string(name))
+                                  for o, n, name in self.metadata_index])
         counts = b''.join(_U16.pack(c) + _U64.pack(n) for c, n in sorted(self.channel_counts.items()))
         t0, t1 = self.t_range if sum(self.channel_counts.values()) else (0, 0)
         group(OP_STATISTICS, [_record(OP_STATISTICS, _U64.pack(sum(self.channel_counts.values()))
                                       + _U16.pack(len(self.schema_records)) + _U32.pack(len(self.channel_records))
-                                      + _U32.pack(0) + _U32.pack(1) + _U32.pack(len(self.chunk_indexes))
+                                      + _U32.pack(0) + _U32.pack(len(self.metadata_index))
+                                      + _U32.pack(len(self.chunk_indexes))
                                       + _U64.pack(t0) + _U64.pack(t1) + _U32.pack(len(counts)) + counts)])
         offsets_start = self.offset + len(out)
         for op, start, length in groups:
