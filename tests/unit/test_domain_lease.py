@@ -56,3 +56,28 @@ def test_no_free_id_is_reported_with_the_lock_directory():
 def test_out_of_range_id_is_refused():
     with pytest.raises(ConfigError, match='must be in 0..232'):
         D.try_acquire(500)
+
+
+def test_a_domain_whose_ports_are_bound_is_skipped():
+    """A participant that holds no lease (e.g. a plain ROS tool) is seen by its sockets: a UDP socket on a port of
+    the domain's RTPS block (7400 + 250 d + 10: participant 0's discovery port) makes the domain busy."""
+    import socket
+    with D.acquire(preferred=PREFERRED) as probe:
+        d = probe.domain
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(('127.0.0.1', D.PORT_BASE + D.DOMAIN_GAIN * d + 10))
+    except OSError:
+        s.close()
+        pytest.skip('the port is taken by someone else right now')
+    try:
+        assert D.ports_in_use(d)
+        assert D.try_acquire(d) is None
+        with D.acquire(preferred=d) as other:
+            assert other.domain != d
+    finally:
+        s.close()
+    assert not D.ports_in_use(d) or pytest.skip('another process uses the domain now')
+    lease = D.try_acquire(d)
+    assert lease is not None
+    lease.release()

@@ -7,7 +7,10 @@ domain ids are derived from each session's base id plus fixed offsets, so two se
 
 A lease is an exclusive ``flock`` on ``<tmp>/iac_ros_domains/<id>.lock``: held while the lock file stays open,
 released by :meth:`DomainLease.release`, by garbage collection, or by the kernel when the holder dies (no stale
-leases). Only holders of leases are coordinated; a process that just uses a domain id is not seen.
+leases). A domain is also skipped while any UDP socket of this network namespace is bound to one of its RTPS ports
+(``7400 + 250 d`` to ``+ 249``: every DDS participant on the domain binds some), so a process that uses the id
+without a lease (a ROS tool, a test session of an older checkout) is avoided when it is already running; one that
+starts later on the same id is not seen.
 
     with acquire(preferred=42) as lease:   # 42 if nobody holds it, else the lowest free id
         run_on(lease.domain)
@@ -21,10 +24,11 @@ from typing import Iterable, Optional
 
 from iac_core.errors import ConfigError
 
-__all__ = ['DomainLease', 'acquire', 'try_acquire', 'LEASE_DIR', 'DOMAIN_IDS']
+__all__ = ['DomainLease', 'acquire', 'try_acquire', 'ports_in_use', 'LEASE_DIR', 'DOMAIN_IDS']
 
 # Fast DDS' default port mapping covers domain ids 0..232 per host; run_sim accepts 0..101. 0 is everyone's default.
 DOMAIN_IDS = range(1, 102)
+PORT_BASE, DOMAIN_GAIN = 7400, 250         # RTPS port mapping (the DDSI-RTPS defaults Fast DDS uses)
 LEASE_DIR = Path(tempfile.gettempdir()) / 'iac_ros_domains'
 _RETRY_S = 0.2          # poll period while every candidate is leased
 
@@ -66,8 +70,23 @@ def _lease_dir() -> Path:
     return LEASE_DIR
 
 
-def try_acquire(domain: int) -> Optional[DomainLease]:
-    """The lease of ``domain`` if nobody holds it, else None."""
+def ports_in_use(domain: int) -> bool:
+    """True if a UDP socket of this network namespace is bound to a port of ``domain``'s RTPS block."""
+    lo = PORT_BASE + DOMAIN_GAIN * int(domain)
+    for table in ('/proc/net/udp', '/proc/net/udp6'):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            f = line.split()
+            if len(f) > 1 and ':' in f[1] and lo <= int(f[1].rsplit(':', 1)[1], 16) < lo + DOMAIN_GAIN:
+                return True
+    return False
+
+
+def try_acquire(domain: int, *, check_ports: bool = True) -> Optional[DomainLease]:
+    """The lease of ``domain`` if nobody holds it (and, with ``check_ports``, no socket uses its ports), else None."""
     if not 0 <= int(domain) <= 232:
         raise ConfigError(f'ROS domain id must be in 0..232 (Fast DDS default ports), got {domain}')
     path = _lease_dir() / f'{int(domain)}.lock'
@@ -76,6 +95,9 @@ def try_acquire(domain: int) -> Optional[DomainLease]:
     try:
         fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
+        f.close()
+        return None
+    if check_ports and ports_in_use(domain):
         f.close()
         return None
     f.seek(0)
