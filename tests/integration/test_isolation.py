@@ -8,6 +8,7 @@ held 40 UDP sockets, 32 on 0.0.0.0 and 8 on the machine's external address.
 import json
 import os
 import re
+import select
 import shutil
 import signal
 import subprocess
@@ -93,15 +94,18 @@ def test_play_bag_sockets_are_bound_to_loopback(tmp_path):
     write_synthetic_bag(bag, SyntheticTruth(duration_s=2.0))
     with acquire_domain(preferred=domain(61)) as lease:
         p = subprocess.Popen([sys.executable, str(ROOT / 'scripts' / 'play_bag.py'), str(bag), '--loop', '--rate', '1',
-                              '--domain-id', str(lease.domain), '--quiet'],
+                              '--domain-id', str(lease.domain)],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
         try:
-            end = time.monotonic() + 60
-            socks = {}
-            while time.monotonic() < end and len(socks.get(p.pid, [])) < MIN_SOCKETS_PER_PROCESS:
+            # it is replaying (every publisher created) once it reports its first pass over the 2 s bag
+            end = time.monotonic() + 120
+            line = ''
+            while time.monotonic() < end and not line.startswith('play_bag: published'):
                 assert p.poll() is None, p.communicate()[1]
-                time.sleep(0.5)
-                socks = sockets_of([p.pid])
+                if select.select([p.stdout], [], [], 1.0)[0]:
+                    line = p.stdout.readline()
+            assert line.startswith('play_bag: published'), line
+            socks = sockets_of([p.pid])
         finally:
             _, err = _stop(p)
     assert p.returncode == 130, err
