@@ -27,14 +27,30 @@ LOG_DIR="runs/stress/$(date +%Y%m%d-%H%M%S)"
 mkdir -p "$LOG_DIR"
 
 BURNERS=()
+PYTEST=
 cleanup() {
     for pid in "${BURNERS[@]}"; do
         kill "$pid" 2>/dev/null
     done
     wait "${BURNERS[@]}" 2>/dev/null
 }
+interrupted() {
+    echo "stress: interrupted"
+    if [ -n "$PYTEST" ]; then
+        # SIGINT lets pytest clean up (namespaces, runs); rclpy's in-process signal handler can swallow it: SIGTERM
+        # after 30 s
+        kill -INT "$PYTEST" 2>/dev/null
+        for _ in $(seq 1 300); do
+            kill -0 "$PYTEST" 2>/dev/null || break
+            sleep 0.1
+        done
+        kill -TERM "$PYTEST" 2>/dev/null
+        wait "$PYTEST" 2>/dev/null
+    fi
+    exit 130
+}
 trap cleanup EXIT
-trap 'echo "stress: interrupted"; exit 130' INT TERM
+trap interrupted INT TERM
 for _ in 1 2; do
     "$PY" -c 'while 1: pass' &
     BURNERS+=($!)
@@ -46,7 +62,12 @@ fail=0
 for i in $(seq 1 "$N"); do
     t0=$(date +%s)
     load=$(cut -d' ' -f1 /proc/loadavg)
-    if "$PY" -m pytest "${TARGETS[@]}" -q -p no:cacheprovider > "$LOG_DIR/run_$i.log" 2>&1; then
+    "$PY" -m pytest "${TARGETS[@]}" -q -p no:cacheprovider > "$LOG_DIR/run_$i.log" 2>&1 &
+    PYTEST=$!
+    wait "$PYTEST"                 # (a trapped signal interrupts the wait, not a foreground command)
+    rc=$?
+    PYTEST=
+    if [ "$rc" -eq 0 ]; then
         pass=$((pass + 1))
         result=pass
     else
