@@ -9,7 +9,6 @@ payloads in every process layout, docs/architecture.md "Determinism"; ``/sim/sta
 is excluded), the kernel's interface counters (the run's traffic crossed the veth pair) and socket table (no socket
 of host A's processes outside 127.0.0.1 and its veth address). The namespaces are removed even when the test fails.
 """
-import json
 import os
 import re
 import shutil
@@ -96,14 +95,6 @@ def _veth_bytes(ns, dev):
     return rx, tx
 
 
-def _stepping(out):
-    try:
-        st = json.loads((out / 'status.json').read_text())
-    except (OSError, ValueError):
-        return False
-    return st.get('state') == 'running' and st.get('steps_completed', 0) >= 1
-
-
 def payloads(bag):
     out = {}
     with AnyReader([Path(bag)]) as r:
@@ -127,13 +118,14 @@ def test_a_run_split_across_two_network_namespaces_equals_the_run_on_one_host(tm
     pb = subprocess.Popen(['ip', 'netns', 'exec', b, 'unshare', '--mount', '--propagation', 'private', 'sh', '-c',
                            remote_cmd], env=_env(ib, ia), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                           text=True, start_new_session=True)
-    socks_a = None
+    socks_a = {}             # pid -> local addresses of every socket seen in namespace a while the run was on
     try:
         end = time.monotonic() + 120
         while pa.poll() is None and time.monotonic() < end:
-            if socks_a is None and _stepping(tmp_path / 'a'):    # every process of A is up: their sockets
-                socks_a = _ip('netns', 'exec', a, 'ss', '-H', '-uatnp', check=False).stdout
-            time.sleep(0.05)
+            for line in _ip('netns', 'exec', a, 'ss', '-H', '-uatnp', check=False).stdout.splitlines():
+                for pid in re.findall(r'pid=(\d+)', line):
+                    socks_a.setdefault(int(pid), set()).add(line.split()[4])
+            time.sleep(0.1)
         _, err_a = pa.communicate(timeout=120)
         out_b, err_b = pb.communicate(timeout=120)
     finally:
@@ -146,8 +138,10 @@ def test_a_run_split_across_two_network_namespaces_equals_the_run_on_one_host(tm
     rx, tx = _veth_bytes(a, h['va'])
     assert rx > MIN_VETH_BYTES and tx > MIN_VETH_BYTES, (rx, tx)  # the run's data crossed the "network"
     allowed = re.compile(rf'^(127\.0\.0\.1|{re.escape(ia)}):\d+$')
-    assert len(socks_a.splitlines()) >= 3 * 5, socks_a          # >= 3 sockets for each of A's 5 processes
-    assert [l for l in socks_a.splitlines() if not allowed.match(l.split()[4])] == []   # only the opted-in ones
+    seen = {pid: addrs for pid, addrs in socks_a.items() if len(addrs) >= 3}
+    assert len(seen) >= 5, socks_a                              # >= 3 sockets seen for each of A's 5 processes
+    assert {pid: sorted(x for x in addrs if not allowed.match(x)) for pid, addrs in socks_a.items()} == {
+        pid: [] for pid in socks_a}                             # only on loopback and the opted-in interface
     assert bag_steps(tmp_path / 'a' / 'bag') == STEPS
     ref = Run(tmp_path / 'ref', duration=DURATION_S, dom=domain(67))   # the same run on one host
     code, last, err = ref.finish()
