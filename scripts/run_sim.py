@@ -23,6 +23,7 @@ import math
 import os
 import shutil
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -145,6 +146,11 @@ def clear_bag(out):
         raise RunError(f'{bag} exists and is not a bag of a previous run; choose another --out')
 
 
+def _warm_post_run_imports():
+    import numpy  # noqa: F401
+    import rosbags.highlevel  # noqa: F401
+
+
 def bag_summary(bag_path):
     """Final vehicle states and the minimum LV-CD distance, read back from the bag with rosbags."""
     import numpy as np
@@ -221,6 +227,9 @@ def main(argv=None):
             remote = check_remote_names(plan, args.remote.split(','), '--remote', args.mode)   # run elsewhere
             sup = Supervisor(plan, out, mode=args.mode, domain_id=domain, progress=progress,
                              stop_grace_s=args.stop_grace, omit=remote)
+            # the post-run bag summary needs numpy and rosbags: imported while the nodes start, their cold import
+            # (1-4 s on a loaded machine) no longer delays run_sim's exit after the run ended or failed
+            threading.Thread(target=_warm_post_run_imports, daemon=True).start()
             res = sup.run()
             summary['exit_codes'] = res['exit_codes']
             summary['cpu_total_s'] = res['cpu_total_s']
