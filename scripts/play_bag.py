@@ -25,6 +25,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # house rule: DDS di
 
 import argparse  # noqa: E402
 import math  # noqa: E402
+import signal  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
@@ -32,6 +33,19 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 LATCHED = ('/sim/scenario', '/sim/version', '/sim/status')
 MARKER_TOPIC = '/viz/markers'
+# Ctrl-C: the handler only records it; the replay stops at the next message boundary (a KeyboardInterrupt raised
+# asynchronously, or rclpy's own handler shutting the context down, could land inside a publish or a
+# deserialization and end in a traceback)
+_STOP = []
+
+
+def _on_sigint(signum, _frame):
+    _STOP.append(signum)
+
+
+def _check_stop():
+    if _STOP:
+        raise KeyboardInterrupt
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -61,12 +75,16 @@ def pace(t_bag_ns, t0_bag_ns, wall0, rate):
     target = wall0 + (t_bag_ns - t0_bag_ns) * 1e-9 / rate
     dt = target - time.monotonic()
     if dt > 0:
-        time.sleep(dt)
+        while dt > 0:           # in slices, so that Ctrl-C stops a slow replay at once
+            _check_stop()
+            time.sleep(min(dt, 0.05))
+            dt = target - time.monotonic()
         return 0.0
     return -dt
 
 
 def main(argv=None):
+    signal.signal(signal.SIGINT, _on_sigint)
     ap = _OneLineParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('bag', help='bag directory, run output directory or .mcap/.db3 file')
     ap.add_argument('--rate', type=float, default=1.0, help='playback rate (1: real time; 0: as fast as possible)')
@@ -122,7 +140,8 @@ def main(argv=None):
         apply_dds_profile()  # the runtime's loopback-only DDS profile (unless IAC_MULTI_HOST=1)
     except ConfigError as e:
         return _fail(str(e))
-    rclpy.init(args=None)
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C stays ours (_on_sigint)
     node = rclpy.create_node('play_bag')
     code = 0
     try:
@@ -149,6 +168,7 @@ def main(argv=None):
                 if time.monotonic() > t_end:
                     return _fail(f'--wait-for-subscriber {a.wait_for_subscriber}: no subscriber within '
                                  f'{a.wait_timeout:g} s')
+                _check_stop()
                 time.sleep(0.05)
             time.sleep(0.3)     # matching of every publisher of ours with that participant
         state_conns = [c for c in reader.connections if c.msgtype.endswith('/VehicleState')
@@ -192,6 +212,7 @@ def _play_once(reader, conns, pubs, clock_pub, marker_pub, state_conns, rate, ma
     t0 = None
     last_t = None
     for conn, t_ns, raw in reader.messages(connections=all_conns):
+        _check_stop()
         if t0 is None:
             t0 = t_ns
         if t_ns != last_t:
