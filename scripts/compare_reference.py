@@ -7,13 +7,15 @@
 
 Runs ``scripts/run_sim.py --mode monolithic`` (the iac_core reference runner, no ROS; ``--reference-mode``
 picks another mode, e.g. ``single`` against ``processes`` as a determinism check: the difference must be 0) and
-``--mode processes`` (default; or ``single``) with the same scenario, overrides and macro step, reads both bags with rosbags and
+``--mode processes`` (default; or ``single``) with the same scenario, overrides and macro step, reads both bags with
+rosbags and
 reports per vehicle the position and velocity differences |r_dist - r_ref|, |v_dist - v_ref| over time and the
 cable tension differences at both ends (max, final, RMS), with a plot (``comparison.png``).
 
 The scenario is frozen once (overrides applied, validated) into ``<out>/scenario.yaml`` and every run uses that
 file. ``--sweep`` repeats this over macro steps (default 5, 10, 20, 50 ms), prints the table of max errors per
-step (over all vehicles and per vehicle) and the coupling error's observed order (pairwise ln(e2/e1)/ln(h2/h1) and the least-squares slope), and writes
+step (over all vehicles and per vehicle) and the coupling error's observed order (pairwise ln(e2/e1)/ln(h2/h1) and
+the least-squares slope), and writes
 ``sweep.png`` and ``sweep.json``. Results go into docs/verification.md (filled in by hand).
 
 Output (``--out``, default build/compare/<scenario>): ``<tag>/<reference mode>`` and ``<tag>/<mode>`` run
@@ -24,7 +26,6 @@ import os
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # house rule (the runs stay on loopback)
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import subprocess  # noqa: E402
@@ -32,9 +33,11 @@ import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # cli.py beside this script
+from cli import EXIT_BAD_INPUT, OneLineParser, jsonable  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 RUN_SIM = ROOT / 'scripts' / 'run_sim.py'
-EXIT_BAD_INPUT = 2
 EXIT_RUN_FAILED = 1
 DEFAULT_SWEEP_MS = (5, 10, 20, 50)
 
@@ -45,22 +48,9 @@ class CompareError(Exception):
         self.code = code
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f'compare_reference: error: {message}\n')
-
-
-def _clean(o):
-    import numpy as np
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items() if not isinstance(v, np.ndarray)}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, (float, np.floating)):
-        return float(o) if math.isfinite(float(o)) else None
-    if isinstance(o, np.integer):
-        return int(o)
-    return o
+def _summary_json(o):
+    """compare.json content: the comparison without its per-sample arrays."""
+    return jsonable(o, arrays=False)
 
 
 def run_sim(scenario, out, mode, macro_step=None, duration=None, sets=(), domain_id=None, timeout=None,
@@ -90,15 +80,15 @@ def run_sim(scenario, out, mode, macro_step=None, duration=None, sets=(), domain
 
 
 def _read(path):
-    from iac_sim.analysis.bagio import read_bag
+    from iac_analysis.bagio import read_bag
     bag = read_bag(path, topics=None)
     return bag
 
 
 def compare_runs(ref_path, dist_path, out_dir, tag='', title=None):
     """Read two bags, compare, plot; returns the comparison dict (arrays included)."""
-    from iac_sim.analysis.compare import compare_bags
-    from iac_sim.analysis.plots import plot_comparison
+    from iac_analysis.compare import compare_bags
+    from iac_analysis.plots import plot_comparison
     ref, dist = _read(ref_path), _read(dist_path)
     cmp = compare_bags(ref, dist)
     name = f'comparison{"_" + tag if tag else ""}.png'
@@ -123,7 +113,7 @@ def print_comparison(cmp, header):
 
 
 def main(argv=None):
-    ap = _OneLineParser(description=__doc__.split('\n\n')[0])
+    ap = OneLineParser(prog='compare_reference', description=__doc__.split('\n\n')[0])
     ap.add_argument('--scenario', help='scenario name (scenarios/<name>.yaml) or path')
     ap.add_argument('--out', help='output directory (default build/compare/<scenario>)')
     ap.add_argument('--mode', choices=('processes', 'single'), default='processes', help='distributed mode')
@@ -159,7 +149,7 @@ def _main(a, ap):
         out.mkdir(parents=True, exist_ok=True)
         cmp = compare_runs(a.reference_bag, a.distributed_bag, out)
         print_comparison(cmp, f'compare_reference: {a.distributed_bag} vs reference {a.reference_bag}')
-        (out / 'compare.json').write_text(json.dumps(_clean({'runs': [{'reference': a.reference_bag,
+        (out / 'compare.json').write_text(json.dumps(_summary_json({'runs': [{'reference': a.reference_bag,
                                                                        'distributed': a.distributed_bag,
                                                                        **_brief(cmp)}]}), indent=2) + '\n')
         print(f'  plot: {out / cmp["figure"]}  json: {out / "compare.json"}')
@@ -174,9 +164,9 @@ def _main(a, ap):
     out.mkdir(parents=True, exist_ok=True)
     # Freeze the scenario (overrides applied, validated) once: both runs of every macro step use the same file,
     # even if scenarios/ changes while the comparison runs.
-    from iac_sim.scenario import load_scenario
+    from iac_scenario.loader import load_scenario, scenario_yaml
     frozen = out / 'scenario.yaml'
-    frozen.write_text(load_scenario(a.scenario, list(a.set)).to_yaml())
+    frozen.write_text(scenario_yaml(load_scenario(a.scenario, list(a.set))))
     scenario_arg, sets = frozen, ()
     if a.sweep:
         try:
@@ -209,8 +199,8 @@ def _main(a, ap):
     result = {'scenario': a.scenario, 'mode': a.mode, 'reference_mode': a.reference_mode, 'overrides': a.set,
               'duration_s': a.duration, 'runs': rows}
     if a.sweep:
-        from iac_sim.analysis.compare import observed_order
-        from iac_sim.analysis.plots import plot_sweep
+        from iac_analysis.compare import observed_order
+        from iac_analysis.plots import plot_sweep
         h = [r['macro_step_s'] for r in rows]
         result['observed_order'] = {k: observed_order(h, [r[k] if r[k] is not None else float('nan') for r in rows])
                                     for k in ('max_position_error_m', 'max_velocity_error_mps', 'max_tension_error_N')}
@@ -236,10 +226,11 @@ def _main(a, ap):
             pw = ', '.join('-' if p is None else f'{p:.2f}' for p in o['pairwise'])
             fit = '-' if o['fit'] is None else f'{o["fit"]:.2f}'
             print(f'observed order of {k}: pairwise [{pw}], least-squares slope {fit}')
-        (out / 'sweep.json').write_text(json.dumps(_clean(result), indent=2) + '\n')
+        (out / 'sweep.json').write_text(json.dumps(_summary_json(result), indent=2) + '\n')
         print(f'  plot: {out / "sweep.png"}  json: {out / "sweep.json"}')
-    (out / 'compare.json').write_text(json.dumps(_clean(result), indent=2) + '\n')
-    print(f'  comparison plots: {", ".join(str(out / ("comparison" + ("_" + r["tag"] if a.sweep else "") + ".png")) for r in rows)}')
+    (out / 'compare.json').write_text(json.dumps(_summary_json(result), indent=2) + '\n')
+    plots = (str(out / ('comparison' + ('_' + r['tag'] if a.sweep else '') + '.png')) for r in rows)
+    print(f'  comparison plots: {", ".join(plots)}')
     return 0
 
 

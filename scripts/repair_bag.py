@@ -12,7 +12,7 @@ this by itself at the end of a run whose recorder was killed; this script is for
 * ``--force``: rebuild metadata.yaml (and rewrite a damaged MCAP) even if the bag looks finalized.
 
 Exit codes: 0 done (or finalized), 1 --check found it not finalized, 2 not a bag / cannot be repaired.
-Details: iac_sim.bag_repair (and docs/reliability.md, "A killed recorder").
+Details: iac_runtime.bag_repair (and docs/reliability.md, "A killed recorder").
 """
 import os
 
@@ -46,7 +46,7 @@ def main(argv=None):
     ap.add_argument('--check', action='store_true', help='only report whether the bag needs a repair')
     ap.add_argument('--force', action='store_true', help='rebuild metadata.yaml even if the bag looks finalized')
     a = ap.parse_args(argv)
-    from iac_sim.bag_repair import BagRepairError, is_finalized, recover, scan_mcap, storage_file
+    from iac_runtime.bag_repair import BagRepairError, is_finalized, recover, scan_mcap, storage_file
     p = Path(a.bag)
     if not p.exists():
         print(f'repair_bag: error: {p}: no such file or directory', file=sys.stderr)

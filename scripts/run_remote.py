@@ -11,7 +11,7 @@ processes (logs in ``<dir>/logs/``) and returns when they have finished: they re
 clock master, step with it and stop on its final status. Start it within the main host's ``--startup-timeout``.
 Exit 0 when every participant finished normally, 1 when one failed (one line naming it), 2 for bad arguments,
 130 / 143 on SIGINT / SIGTERM (the participants are stopped). Design: docs/architecture.md, "Isolation and
-multi-host"; iac_sim.remote.
+multi-host"; iac_runtime.remote.
 """
 import argparse
 import importlib.util
@@ -35,13 +35,20 @@ def parse_args(argv):
     ap.add_argument('--out', required=True, help='output directory on this host (logs, params)')
     ap.add_argument('--participants', required=True, help='comma-separated participant names to start here')
     ap.add_argument('--domain-id', type=int, required=True, help='ROS_DOMAIN_ID of the run (as on the main host)')
-    ap.add_argument('--duration', type=float, help='as given to run_sim.py')
-    ap.add_argument('--macro-step', type=float, help='as given to run_sim.py')
+    ap.add_argument('--duration', dest='duration', help='as given to run_sim.py [s]')
+    ap.add_argument('--macro-step', dest='macro_step', help='as given to run_sim.py [s]')
     ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE', help='as given to run_sim.py')
     ap.add_argument('--cable-points', type=int, default=21, help='skeleton only, as given to run_sim.py')
     a = ap.parse_args(argv)
     if not 0 <= a.domain_id <= 101:
         ap.error(f'--domain-id must be in 0..101 (Fast DDS default ports), got {a.domain_id}')
+    from iac_scenario.loader import parse_seconds_ns
+    for opt in ('duration', 'macro_step'):     # exact integer ns, as run_sim.py parses them
+        text = getattr(a, opt)
+        try:
+            setattr(a, f'{opt}_ns', None if text is None else parse_seconds_ns(text, f'--{opt.replace("_", "-")}'))
+        except ValueError as e:
+            ap.error(str(e))
     a.mode, a.storage, a.skeleton_fault = 'processes', None, []
     return a
 
@@ -50,15 +57,15 @@ def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     out = Path(args.out).resolve()
     try:
-        from iac_sim.dds_profile import settings_from_env
-        from iac_sim.remote import check_remote_names, run_participants
-        from iac_sim.supervisor import make_plan
+        from iac_runtime.dds_profile import settings_from_env
+        from iac_runtime.remote import check_remote_names, run_participants
+        from iac_runtime.supervisor import make_plan
         settings_from_env()
         rs = _run_sim_module()
         out.mkdir(parents=True, exist_ok=True)
-        specs, dt_ns, last_step, sf, name, storage, _ = rs.resolve(args, out)
-        plan = make_plan(specs, out_dir=out, dt_ns=dt_ns, last_step=last_step, storage=storage, scenario_file=sf,
-                         scenario_name=name, mode='processes')
+        r = rs.resolve(args, out)
+        plan = make_plan(r.specs, out_dir=out, dt_ns=r.dt_ns, last_step=r.last_step, storage=r.storage,
+                         scenario_file=r.scenario_file, scenario_name=r.name, mode='processes')
         names = check_remote_names(plan, args.participants.split(','), '--participants')
         if not names:
             raise rs.RunError('--participants: name at least one participant')

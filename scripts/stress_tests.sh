@@ -2,7 +2,8 @@
 # Robustness under load (issue 12): run the reliability and integration tests N times in a row while two CPU-bound
 # processes run beside them, and print the pass/fail counts.
 #
-#   scripts/stress_tests.sh [N] [pytest targets/options ...]      (default: N=20, tests/integration)
+#   scripts/stress_tests.sh [N] [pytest targets/options ...]      (default: N=20, every test that
+#                                                                  starts ROS or processes: tests -m 'ros or subprocess')
 #
 # The two burners (python -c 'while 1: pass') are started by this script and killed by their PIDs when it ends
 # (also on Ctrl-C). Every run's pytest output goes to runs/stress/<timestamp>/run_<i>.log; a failed run's failing
@@ -16,7 +17,7 @@ if ! [[ "$N" =~ ^[1-9][0-9]*$ ]]; then
     exit 2
 fi
 TARGETS=("$@")
-if [ ${#TARGETS[@]} -eq 0 ]; then TARGETS=(tests/integration); fi
+if [ ${#TARGETS[@]} -eq 0 ]; then TARGETS=(tests -m 'ros or subprocess'); fi
 PY=.venv/bin/python
 if [ ! -x "$PY" ]; then
     echo "stress: error: $PY not found; run make setup first" >&2
