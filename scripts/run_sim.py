@@ -66,7 +66,8 @@ def parse_args(argv):
     ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                     help='override a scenario value (dotted key path, YAML value); repeatable')
     ap.add_argument('--domain-id', type=int,
-                    help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else 1 + pid %% 100)')
+                    help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else one no other run on this machine '
+                         'holds); refused if another run holds it, unless --share-domain')
     ap.add_argument('--storage', choices=('mcap', 'sqlite3'), help='bag storage (default: the scenario\'s, else mcap)')
     ap.add_argument('--step-timeout', type=float, default=5.0, help='a participant silent this long fails the run [s]')
     ap.add_argument('--startup-timeout', type=float, default=60.0, help='all participants must register within [s]')
@@ -74,12 +75,22 @@ def parse_args(argv):
                     help='after the run ended, time the nodes get to exit by themselves before SIGTERM/SIGKILL [s]')
     ap.add_argument('--no-progress', action='store_true', help='no progress output')
     ap.add_argument('--cable-points', type=int, default=21, help='skeleton only: cable interpolation points')
+    ap.add_argument('--share-domain', action='store_true',
+                    help='run on the given domain even if another run on this machine holds it (run identity keeps '
+                         'the runs apart; docs/reliability.md)')
+    ap.add_argument('--run-id', type=int, dest='run_id',
+                    help='the run identity every control message carries (default: random; a multi-host run gives '
+                         'the same id to scripts/run_remote.py)')
     ap.add_argument('--remote', default='', metavar='NAMES',
                     help='participants started on another host by scripts/run_remote.py (comma separated; needs '
                          'IAC_MULTI_HOST=1: docs/architecture.md, "Isolation and multi-host")')
     ap.add_argument('--skeleton-fault', action='append', default=[], metavar='VEHICLE:PARAM=STEP',
                     help='skeleton only, for tests: fail_at_step / exit_at_step / mute_at_step of a vehicle')
     args = ap.parse_args(argv)
+    if args.run_id is not None and not 1 <= args.run_id < 2 ** 63:
+        ap.error(f'--run-id must be in 1..{2 ** 63 - 1}, got {args.run_id}')
+    if args.remote.strip() and args.run_id is None:
+        ap.error('--remote needs --run-id N (the same N for scripts/run_remote.py on the other host)')
     if args.domain_id is not None and not 0 <= args.domain_id <= 101:
         ap.error(f'--domain-id must be in 0..101 (Fast DDS default ports), got {args.domain_id}')
     for name in ('step_timeout', 'startup_timeout', 'stop_grace'):
@@ -94,10 +105,16 @@ class Resolved:
     macro step (integer ns), the last step index, the resolved scenario file, its name, the storage, and (scenario
     runs) the validated Scenario and its model assembly."""
 
-    def __init__(self, specs, dt_ns, last_step, scenario_file, name, storage, scenario=None, assembly=None):
+    def __init__(self, specs, dt_ns, last_step, scenario_file, name, storage, scenario=None, assembly=None,
+                 scenario_text=''):
         self.specs, self.dt_ns, self.last_step = specs, int(dt_ns), int(last_step)
         self.scenario_file, self.name, self.storage = scenario_file, name, storage
         self.scenario, self.assembly = scenario, assembly
+        self.scenario_text = scenario_text    # written to scenario_file once the run is accepted (write())
+
+    def write(self):
+        """Write the resolved scenario (<out>/scenario.yaml) -- after every check passed (nothing before)."""
+        Path(self.scenario_file).write_text(self.scenario_text)
 
 
 def _skeleton(args, out):
@@ -110,7 +127,6 @@ def _skeleton(args, out):
     text = (f'# lock-step skeleton (no physics)\nname: skeleton\nmacro_step_s: {dt_ns / NS_PER_S!r}\n'
             f'duration_s: {dur_ns / NS_PER_S!r}\ncable_points: {args.cable_points}\n')
     sf = out / 'scenario.yaml'
-    sf.write_text(text)
     faults = {}
     for f in args.skeleton_fault:
         try:
@@ -122,7 +138,7 @@ def _skeleton(args, out):
         except ValueError:
             raise RunError(f'--skeleton-fault {f!r}: expected VEHICLE:fail_at_step|exit_at_step|mute_at_step=STEP')
     return Resolved(skeleton.node_specs(n_points=args.cable_points, vehicle_params=faults), dt_ns, dur_ns // dt_ns,
-                    sf, 'skeleton', args.storage or 'mcap')
+                    sf, 'skeleton', args.storage or 'mcap', scenario_text=text)
 
 
 def resolve(args, out):
@@ -138,13 +154,12 @@ def resolve(args, out):
     from iac_scenario.loader import Timing, load_scenario, scenario_yaml
     scen = load_scenario(args.scenario, args.set, Timing(args.macro_step_ns, args.duration_ns))
     sf = out / 'scenario.yaml'
-    sf.write_text(scenario_yaml(scen))
     if args.mode == 'monolithic':
         check_guidance(scen)
     assembly = assemble(scen)
     specs = [] if args.mode == 'monolithic' else node_specs(participant_configs(assembly))
     return Resolved(specs, scen.macro_step_ns, scen.n_steps, sf, scen.name, args.storage or str(scen.recording.storage),
-                    scen, assembly)
+                    scen, assembly, scenario_yaml(scen))
 
 
 def clear_bag(out):
@@ -185,6 +200,21 @@ def bag_summary(bag_path, vehicle_types, sensor_topics=()):
     return final, dist
 
 
+def bag_step_count(bag):
+    """Steps recorded in the bag: the message count of its per-step ``/clock`` (metadata.yaml, written by the
+    recorder or rebuilt by the recovery), or None without a readable metadata.yaml or /clock."""
+    import yaml
+    try:
+        meta = yaml.load((Path(bag) / 'metadata.yaml').read_text(), Loader=getattr(yaml, 'CSafeLoader',
+                                                                                    yaml.SafeLoader))
+        for t in meta['rosbag2_bagfile_information']['topics_with_message_count']:
+            if t['topic_metadata']['name'] == '/clock':
+                return int(t['message_count'])
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return None
+    return None
+
+
 def run_monolithic(r, out):
     from iac_runtime.monolithic_bag import write_bag
     t0 = time.monotonic()
@@ -198,7 +228,8 @@ def run_distributed(args, r, out, domain, summary):
     from iac_runtime.supervisor import Progress, Supervisor, make_plan, run_cpu_per_step_us
     plan = make_plan(r.specs, out_dir=out, dt_ns=r.dt_ns, last_step=r.last_step, storage=r.storage,
                      scenario_file=r.scenario_file, scenario_name=r.name, mode=args.mode,
-                     step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout)
+                     step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout,
+                     run_id=summary['run_id'])
     progress = Progress(r.last_step * r.dt_ns / NS_PER_S, enabled=not args.no_progress)
     from iac_runtime.remote import check_remote_names
     remote = check_remote_names(plan, args.remote.split(','), '--remote', args.mode)   # run elsewhere
@@ -209,11 +240,36 @@ def run_distributed(args, r, out, domain, summary):
     threading.Thread(target=_warm_post_run_imports, daemon=True).start()
     res = sup.run()
     summary['exit_codes'] = res.exit_codes
+    summary['foreign_messages'] = res.foreign
     summary['cpu_total_s'] = res.cpu_total_s
     summary['cpu_per_step_us'] = run_cpu_per_step_us(res.stats, res.status.get('steps_completed'))
     t_tick = res.status.get('first_tick_unix_s')
     summary['startup_s'] = t_tick - T_START if t_tick else None
     return {'state': res.state, 'message': res.message, 'exit_code': res.exit_code, 'status': res.status}
+
+
+def pick_domain(args):
+    """(domain id, its lease or None) of a run (iac_runtime.domain_lease.lease_for_run): --domain-id or an
+    exported ROS_DOMAIN_ID is explicit -- its lease is taken, and if another run on this machine holds it the run
+    is refused (exit 2) unless --share-domain; without either run_sim picks a domain no other run holds."""
+    from iac_runtime.domain_lease import DomainBusy, lease_for_run
+    domain = args.domain_id
+    env = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    if domain is None and env:
+        try:
+            domain = int(env)
+        except ValueError:
+            raise RunError(f'ROS_DOMAIN_ID must be an integer domain id, got {env!r}') from None
+        if not 0 <= domain <= 101:
+            raise RunError(f'ROS_DOMAIN_ID must be in 0..101 (Fast DDS default ports), got {domain}')
+    if args.mode == 'monolithic':          # no ROS
+        return domain, None
+    try:
+        domain, lease, how = lease_for_run(domain, share=args.share_domain, preferred=1 + os.getpid() % 100)
+    except DomainBusy as exc:
+        raise RunError(str(exc)) from None
+    args.domain_how = how
+    return domain, lease
 
 
 def _vehicle_types(r):
@@ -229,18 +285,24 @@ def main(argv=None):
         from iac_core.constants import NS_PER_S
         from iac_runtime.dds_profile import settings_from_env
         settings_from_env()    # IAC_MULTI_HOST settings (docs/architecture.md): checked before anything is created
-        out.mkdir(parents=True, exist_ok=True)
-        domain = args.domain_id
-        if domain is None:
-            domain = int(os.environ['ROS_DOMAIN_ID']) if os.environ.get('ROS_DOMAIN_ID') else 1 + os.getpid() % 100
-        # validate the scenario before touching anything in --out (a bad scenario starts nothing, deletes nothing)
+        # validate the scenario and build its models before touching anything (a bad scenario creates, starts and
+        # deletes nothing: not even --out)
         r = resolve(args, out)
+        domain, _lease = pick_domain(args)      # held until run_sim exits (refused: nothing created)
+        if out.exists() and not out.is_dir():
+            raise RunError(f'--out {out}: exists and is not a directory')
         clear_bag(out)
+        out.mkdir(parents=True, exist_ok=True)
+        r.write()
         if (out / 'summary.json').exists():
             (out / 'summary.json').unlink()
         summary = {'scenario': r.name, 'scenario_file': str(r.scenario_file), 'mode': args.mode, 'domain_id': domain,
+                   'domain': getattr(args, 'domain_how', None),
                    'macro_step_s': r.dt_ns / NS_PER_S, 'duration_s': r.last_step * r.dt_ns / NS_PER_S,
                    'bag': str(out / 'bag'), 'storage': r.storage}
+        if args.mode != 'monolithic':
+            from iac_runtime.identity import new_run_id
+            summary['run_id'] = args.run_id or new_run_id()    # every control message carries it
         if args.mode == 'monolithic':
             if r.assembly is None:
                 raise RunError('the skeleton has no monolithic form')
@@ -250,14 +312,19 @@ def main(argv=None):
         st = res['status']
         steps = st.get('steps_completed') or 0
         wall = st.get('wall_s') or 0.0
-        sim = max(steps - 1, 0) * r.dt_ns / NS_PER_S
-        summary.update({'state': res['state'], 'message': res['message'], 'exit_status': res['exit_code'],
-                        'steps': steps, 'sim_time_s': sim, 'wall_time_s': wall,
-                        'steps_per_s': steps / wall if wall > 0 else None,
-                        'real_time_factor': sim / wall if wall > 0 else None})
+        summary.update({'state': res['state'], 'message': res['message'], 'exit_status': res['exit_code']})
         if args.mode != 'monolithic' and (out / 'bag').is_dir():   # a killed recorder: complete its bag
             from iac_runtime.bag_repair import recover_after_run
             summary.update(recover_after_run(out / 'bag'))
+        # the bag is the truth for the step count (the master's last status can be stale: a killed master)
+        in_bag = bag_step_count(out / 'bag')
+        if in_bag is not None and args.mode != 'monolithic':
+            summary['steps_acknowledged'] = steps        # what the clock master last reported
+            steps = in_bag
+        sim = max(steps - 1, 0) * r.dt_ns / NS_PER_S
+        summary.update({'steps': steps, 'sim_time_s': sim, 'wall_time_s': wall,
+                        'steps_per_s': steps / wall if wall > 0 else None,
+                        'real_time_factor': sim / wall if wall > 0 else None})
         if (out / 'bag' / 'metadata.yaml').exists():
             try:
                 sensors = [x.topic for x in r.scenario.sensors] if r.scenario is not None else []

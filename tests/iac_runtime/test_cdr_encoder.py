@@ -205,14 +205,15 @@ def test_struct_built_control_messages_equal_rclpy(participant):
     from iac_interfaces.msg import StepAck, StepTick
     from rosgraph_msgs.msg import Clock
     from iac_runtime.lockstep import _AckEncoder, clock_cdr, parse_ack, parse_tick, tick_cdr, time_msg
-    ack = _AckEncoder(participant)
-    for k, t in ((0, 0), (7, 70_000_000_123), (2**40, 5)):
-        assert ack(k, t) == _ref(StepAck(stamp=time_msg(t), step=k, participant=participant))
-        assert parse_ack(ack(k, t)) == (k, participant, '')
-        assert tick_cdr(k, t, 10, 2**41) == _ref(StepTick(stamp=time_msg(t), step=k, t_ns=t, dt_ns=10,
-                                                          last_step=2**41))
-        assert parse_tick(tick_cdr(k, t, 10, 99)) == (k, t, 10, 99)
-        assert clock_cdr(t) == _ref(Clock(clock=time_msg(t)))
+    for run_id in (0, 12345, 2**63 - 1):
+        ack = _AckEncoder(participant, run_id)
+        for k, t in ((0, 0), (7, 70_000_000_123), (2**40, 5)):
+            assert ack(k, t) == _ref(StepAck(stamp=time_msg(t), step=k, participant=participant, run_id=run_id))
+            assert parse_ack(ack(k, t)) == (k, participant, '', run_id)
+            assert tick_cdr(k, t, 10, 2**41, run_id) == _ref(StepTick(stamp=time_msg(t), step=k, t_ns=t, dt_ns=10,
+                                                                      last_step=2**41, run_id=run_id))
+            assert parse_tick(tick_cdr(k, t, 10, 99, run_id)) == (k, t, 10, 99, run_id)
+            assert clock_cdr(t) == _ref(Clock(clock=time_msg(t)))
 
 
 @pytest.mark.parametrize('name', TYPES)

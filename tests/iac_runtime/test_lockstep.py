@@ -188,8 +188,10 @@ def test_struct_parsers_match_rclpy_serialization(participant, error):
 
     from iac_interfaces.msg import StepAck, StepTick
     from iac_runtime.lockstep import GOODBYE_STEP, parse_ack, parse_tick, time_msg
-    b = serialize_message(StepAck(stamp=time_msg(123456789012), step=GOODBYE_STEP, participant=participant,
-                                  error=error))
-    assert parse_ack(b) == (GOODBYE_STEP, participant, error)
-    b = serialize_message(StepTick(stamp=time_msg(70), step=7, t_ns=70, dt_ns=10, last_step=2**40))
-    assert parse_tick(b) == (7, 70, 10, 2**40)
+    for run_id in (0, 1, 2**63 - 1):
+        b = serialize_message(StepAck(stamp=time_msg(123456789012), step=GOODBYE_STEP, participant=participant,
+                                      error=error, run_id=run_id))
+        assert parse_ack(b) == (GOODBYE_STEP, participant, error, run_id)
+        b = serialize_message(StepTick(stamp=time_msg(70), step=7, t_ns=70, dt_ns=10, last_step=2**40,
+                                       run_id=run_id))
+        assert parse_tick(b) == (7, 70, 10, 2**40, run_id)

@@ -23,6 +23,7 @@ from rosbags.highlevel import AnyReader
 
 from reliability_tools import ROOT, Run, bag_steps, descendants, domain
 from iac_runtime.domain_lease import acquire as acquire_domain
+from iac_runtime.identity import new_run_id
 
 pytestmark = [pytest.mark.ros, pytest.mark.subprocess, pytest.mark.netns]
 RUN_SIM, RUN_REMOTE = ROOT / 'scripts' / 'run_sim.py', ROOT / 'scripts' / 'run_remote.py'
@@ -108,7 +109,8 @@ def test_a_run_split_across_two_network_namespaces_equals_the_run_on_one_host(tm
     h = two_hosts
     d, a, b = h['domain'], h['a'], h['b']
     ia, ib = h['addr'][a], h['addr'][b]
-    common = ['--scenario', 'study2_formation', '--duration', str(DURATION_S), '--domain-id', str(d)]
+    common = ['--scenario', 'study2_formation', '--duration', str(DURATION_S), '--domain-id', str(d),
+              '--run-id', str(new_run_id())]      # both sides: the same run identity
     pa = subprocess.Popen(['ip', 'netns', 'exec', a, sys.executable, str(RUN_SIM), *common, '--out',
                            str(tmp_path / 'a'), '--no-progress', '--remote', REMOTE, '--startup-timeout', '60'],
                           env=_env(ia, ib), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -152,7 +154,8 @@ def test_a_run_split_across_two_network_namespaces_equals_the_run_on_one_host(tm
 def test_remote_participants_need_the_opt_in_and_known_names(tmp_path, two_hosts):
     env = {k: v for k, v in os.environ.items() if not k.startswith('IAC_MULTI_HOST')}
     r = subprocess.run([sys.executable, str(RUN_SIM), '--scenario', 'study2_formation', '--out', str(tmp_path / 'x'),
-                        '--remote', 'lv', '--no-progress'], env=env, capture_output=True, text=True, timeout=120)
+                        '--remote', 'lv', '--run-id', '7', '--no-progress'], env=env, capture_output=True, text=True,
+                       timeout=120)
     assert r.returncode == 2
     assert r.stderr.strip().splitlines()[-1].startswith(
         'run_sim: error: ConfigError: --remote: participants on another host need the multi-host opt-in: '
@@ -164,7 +167,12 @@ def test_remote_participants_need_the_opt_in_and_known_names(tmp_path, two_hosts
                            ('recorder', '--participants: recorder runs on the host of run_sim (it is the recorder)'),
                            ('lv,lv', '--participants: listed twice: lv')):
         r = subprocess.run(['ip', 'netns', 'exec', a, sys.executable, str(RUN_REMOTE), '--scenario', 'study2_formation',
-                            '--out', str(tmp_path / 'y'), '--participants', names, '--domain-id', '5'],
+                            '--out', str(tmp_path / 'y'), '--participants', names, '--domain-id', '5',
+                            '--run-id', '7'],
                            env=opt_in, capture_output=True, text=True, timeout=120)
         assert r.returncode == 2, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and message in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, str(RUN_SIM), '--scenario', 'study2_formation', '--out', str(tmp_path / 'z'),
+                        '--remote', 'lv', '--no-progress'], env=opt_in, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and '--remote needs --run-id N' in r.stderr, r.stderr
+    assert not (tmp_path / 'z').exists()

@@ -63,7 +63,8 @@ class FreeGuidanceAgent(Agent):
         self.vehicles = list(self.config.vehicles)
         self._buf: dict[int, dict[str, Any]] = {}
         for v in self.vehicles:
-            self._raw_subscription(T.state_topic(v), VehicleState, lambda b, v=v: self._on_state(v, b), Q.QOS_STEP)
+            self._raw_subscription(T.state_topic(v), VehicleState, lambda b, v=v: self._on_state(v, b),
+                                   Q.QOS_STEP_IN)
         self._raw_subscription(T.STATUS, RunStatus, self._on_status, Q.QOS_LATCHED)
         self.pubs = {v: self._publisher(VehicleCommand, T.command_topic(v), Q.QOS_STEP)
                      for v in self.config.guidance.controls}   # framework publisher: in-process delivery in single mode

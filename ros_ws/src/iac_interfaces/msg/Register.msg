@@ -7,3 +7,4 @@ string[] inputs                 # topics this participant subscribes to (step-ga
 uint32[] input_publishers       # matched publisher count of each input subscription
 string[] outputs                # topics this participant publishes
 uint32[] output_subscribers     # matched subscription count of each output publisher
+uint64 run_id                   # the run's identity (random, from run_sim); another run's master ignores it

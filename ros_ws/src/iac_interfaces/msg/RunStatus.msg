@@ -12,3 +12,4 @@ uint64 last_step                # final step index
 float64 sim_time                # [s] sim time of the last completed step
 float64 wall_time               # [s] since the first tick
 string[] participants           # registered participant names
+uint64 run_id                   # the run's identity; participants ignore the status of another run

@@ -31,9 +31,16 @@ from . import qos as Q
 from . import topics as T
 from iac_core.constants import NS_PER_S
 
+from .identity import OTHER_RUN, UNKNOWN_PUBLISHER
 from .lockstep import (END_PREFIX, GOODBYE_STEP, Agent, LightTick, as_msg, clock_cdr, parse_ack,
                        participant_main, tick_cdr, time_msg)
 
+# More endpoints matched than the run's graph has: another run (or a tool) shares the domain, and the counts can no
+# longer show that the run's own endpoints have matched (a step-0 message sent before its match is lost: measured,
+# two study-2 runs on one domain, one deadlocked at step 0 in 1 of 3 tries). Then the master starts only after the
+# counts have been complete for this long (discovery of the own endpoints completes meanwhile); a run alone on its
+# domain starts at once.
+SHARED_DOMAIN_SETTLE_S = 2.0
 EXIT_CODES = {RunStatus.DONE: 0, RunStatus.FAILED: 1, RunStatus.STOPPED: 2}
 STATE_NAMES = {RunStatus.WAITING: 'waiting', RunStatus.RUNNING: 'running', RunStatus.DONE: 'done',
                RunStatus.FAILED: 'failed', RunStatus.STOPPED: 'stopped'}
@@ -63,6 +70,7 @@ class ClockMaster(Agent):
         self.progress_period_s = self.declare('progress_period_s', 0.5, 'status_file update period [s]', lo=0.05)
 
         self.registry = {}            # participant -> last Register
+        self.senders = {}             # participant -> publisher (GUID prefix) of its accepted Register, or None
         self.pids = {}
         self.state = RunStatus.WAITING
         self.message = ''
@@ -73,14 +81,15 @@ class ClockMaster(Agent):
         self.no_goodbye = None        # participants that never said goodbye after the end (set on exit)
         self.t_created = time.monotonic()
         self.t_first_tick = None
+        self.shared_since = None      # the counts were complete but exceeded the graph (a shared domain) since
         self.first_tick_unix_s = None  # wall-clock time of tick 0 (status file: run_sim's start-up time)
         self.cpu_first_tick = None
         self.t_last_progress = 0.0
         self.t_end = None
         self.wall_s = 0.0
 
-        self._raw_subscription(T.REGISTER, Register, self._on_register, Q.QOS_CONTROL, raw=False)
-        self._raw_subscription(T.ACK, StepAck, self._on_ack, Q.QOS_CONTROL, raw=False)
+        self._raw_subscription(T.REGISTER, Register, self._on_register, Q.QOS_CONTROL_IN, raw=False)
+        self._raw_subscription(T.ACK, StepAck, self._on_ack, Q.QOS_CONTROL_IN, raw=False)
         self._clock_pub = self._publisher(Clock, T.CLOCK, Q.QOS_CLOCK)
         self._tick_pub = self._publisher(StepTick, T.TICK, Q.QOS_CONTROL)
         self._reg_ack_pub = self._publisher(RegisterAck, T.REGISTER_ACK, Q.QOS_CONTROL)
@@ -110,19 +119,40 @@ class ClockMaster(Agent):
             n_sub.update(set(ins))
             n_pub.update(set(outs))
         problems = []
+        excess = False
         for p, (ins, in_c, outs, out_c) in entries.items():
             for topic, c in zip(ins, in_c):
                 if c < n_pub[topic]:
                     problems.append(f'{p}: subscription {topic} matched {c} of {n_pub[topic]} publishers')
+                excess |= c > n_pub[topic]
             for topic, c in zip(outs, out_c):
                 if c < n_sub[topic]:
                     problems.append(f'{p}: publisher {topic} matched {c} of {n_sub[topic]} subscriptions')
+                excess |= c > n_sub[topic]
+        if not problems and excess:
+            now = time.monotonic()
+            self.shared_since = self.shared_since or now
+            if now - self.shared_since < SHARED_DOMAIN_SETTLE_S:
+                problems.append('more endpoints matched than this run has (a shared domain): settling')
         return problems
+
+    def _members(self):
+        """RegisterAck.members: the registered participants' publishers (12-byte GUID prefixes, packed)."""
+        return list(b''.join(sorted({s for s in self.senders.values() if s is not None})))
 
     def _on_register(self, buf):
         reg = as_msg(buf, Register)
+        if reg.run_id != self.run_id:            # another run's participant on this domain: not ours to answer
+            self.foreign.add(T.REGISTER, OTHER_RUN)
+            return
         p = reg.participant
-        ack = RegisterAck(participant=p, nonce=reg.nonce, dt_ns=self.dt_ns, last_step=self.last_step)
+        sender = self._sender
+        if (self.state != RunStatus.WAITING and p in self.registry and self.registry[p].nonce == reg.nonce
+                and sender is not None and self.senders.get(p) not in (None, sender)):
+            self.foreign.add(T.REGISTER, UNKNOWN_PUBLISHER)   # a copy of a registration from another process
+            return
+        ack = RegisterAck(participant=p, nonce=reg.nonce, dt_ns=self.dt_ns, last_step=self.last_step,
+                          run_id=self.run_id)
         if p not in self.expected:
             ack.accepted, ack.message = False, (f'unexpected participant "{p}"; this run expects: '
                                                 f'{", ".join(self.expected)}')
@@ -131,19 +161,25 @@ class ClockMaster(Agent):
                                                 f'{self.registry[p].pid}')
         else:
             ack.accepted = True
-            self.registry[p] = reg      # before the start a restarted participant replaces its old entry
-            self.pids[p] = reg.pid
-            if self.state == RunStatus.WAITING and not self.unmatched():
-                self._begin()
+            if self.state == RunStatus.WAITING:
+                self.registry[p] = reg  # before the start a restarted participant replaces its old entry
+                self.senders[p] = sender
+                self.pids[p] = reg.pid
+                if not self.unmatched():
+                    self._begin()
             ack.ready = self.state != RunStatus.WAITING
+            if ack.ready:
+                ack.members = self._members()
         self._reg_ack_pub.publish(ack)
 
     def _begin(self):
         self.state = RunStatus.RUNNING
         self.message = f'running {self.last_step + 1} steps of {self.dt_ns} ns'
+        members = self._members()
         for p, reg in self.registry.items():
             self._reg_ack_pub.publish(RegisterAck(participant=p, nonce=reg.nonce, accepted=True, ready=True,
-                                                  dt_ns=self.dt_ns, last_step=self.last_step))
+                                                  dt_ns=self.dt_ns, last_step=self.last_step, run_id=self.run_id,
+                                                  members=members))
         self._publish_status()
         for o in self._all_outputs:     # outside subscribers (single mode): looked up now, not 50 ms later
             o.refresh()
@@ -159,14 +195,23 @@ class ClockMaster(Agent):
         self.acked = set()
         t_ns = k * self.dt_ns
         self._t_tick = time.monotonic()
-        dt, last = self.dt_ns, self.last_step
+        dt, last, run_id = self.dt_ns, self.last_step, self.run_id
         # /clock and the tick: their canonical CDR built with struct, published as these bytes (no rosidl message;
         # the recorder writes the /clock bytes); in a composed process the participants get a LightTick.
         self._clock_pub.publish_bytes(clock_cdr(t_ns))
-        self._tick_pub.publish_light(LightTick(k, t_ns, dt, last), lambda: tick_cdr(k, t_ns, dt, last))
+        self._tick_pub.publish_light(LightTick(k, t_ns, dt, last, run_id),
+                                     lambda: tick_cdr(k, t_ns, dt, last, run_id))
 
     def _on_ack(self, buf):
-        step, participant, error = parse_ack(buf)
+        step, participant, error, run_id = parse_ack(buf)
+        if run_id != self.run_id:
+            self.foreign.add(T.ACK, OTHER_RUN)
+            return
+        sender = self._sender
+        if sender is not None and (participant not in self.expected
+                                   or self.senders.get(participant) not in (None, sender)):
+            self.foreign.add(T.ACK, UNKNOWN_PUBLISHER)    # not the process that registered this participant
+            return
         if step == GOODBYE_STEP:
             self.goodbyes.add(participant)
             return
@@ -211,6 +256,9 @@ class ClockMaster(Agent):
         if self.done:
             return None
         if self.state == RunStatus.WAITING:
+            if self.shared_since is not None and len(self.registry) == len(self.expected) and not self.unmatched():
+                self._begin()
+                return now + 0.05
             if now - self.t_created > self.startup_timeout_s:
                 problems = self.unmatched()
                 self._end(RunStatus.FAILED, f'start-up timeout after {self.startup_timeout_s:g} s: '
@@ -241,7 +289,8 @@ class ClockMaster(Agent):
                 'sim_time_s': max(k_done, 0) * self.dt_ns / NS_PER_S,
                 'wall_s': (self.wall_s or (time.monotonic() - self.t_first_tick if self.t_first_tick else 0.0)),
                 'participants': sorted(self.registry), 'pids': self.pids,
-                'first_tick_unix_s': self.first_tick_unix_s,
+                'first_tick_unix_s': self.first_tick_unix_s, 'run_id': self.run_id,
+                'publisher_check': self.publisher_check, 'foreign_messages': self.foreign.as_dict(),
                 **({'no_goodbye': self.no_goodbye} if self.no_goodbye is not None else {})}
 
     def _publish_status(self):
@@ -250,7 +299,7 @@ class ClockMaster(Agent):
         self._status_pub.publish(RunStatus(
             stamp=time_msg(max(k_done, 0) * self.dt_ns), state=self.state, message=self.message[:1000],
             step=max(k_done, 0), last_step=self.last_step, sim_time=d['sim_time_s'], wall_time=d['wall_s'],
-            participants=d['participants']))
+            participants=d['participants'], run_id=self.run_id))
 
     def _write_status_file(self):
         if not self.status_file:

@@ -24,7 +24,8 @@ from typing import Iterable, Optional
 
 from iac_core.errors import ConfigError
 
-__all__ = ['DomainLease', 'acquire', 'try_acquire', 'ports_in_use', 'LEASE_DIR', 'DOMAIN_IDS']
+__all__ = ['DomainLease', 'acquire', 'try_acquire', 'ports_in_use', 'LEASE_DIR', 'DOMAIN_IDS', 'holder_pid',
+           'free_domains', 'DomainBusy', 'lease_for_run']
 
 # Fast DDS' default port mapping covers domain ids 0..232 per host; run_sim accepts 0..101. 0 is everyone's default.
 DOMAIN_IDS = range(1, 102)
@@ -123,3 +124,66 @@ def acquire(preferred: Optional[int] = None, *, candidates: Iterable[int] = DOMA
             raise ConfigError(f'no free ROS domain id: all of {cands[0]}..{cands[-1]} are leased by other runs '
                               f'(lock files in {LEASE_DIR}) for {timeout_s:g} s')
         time.sleep(_RETRY_S)
+
+
+class DomainBusy(ConfigError):
+    """The run's explicit domain is leased by another run on this machine."""
+
+
+def holder_pid(domain: int) -> Optional[int]:
+    """The pid the holder of ``domain``'s lease wrote into its lock file (None if unreadable)."""
+    try:
+        return int((_lease_dir() / f'{int(domain)}.lock').read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _ancestors() -> set:
+    """This process and its ancestors (pids, from /proc)."""
+    out, pid = set(), os.getpid()
+    while pid > 1 and pid not in out:
+        out.add(pid)
+        try:
+            stat = Path(f'/proc/{pid}/stat').read_text()
+            pid = int(stat[stat.rindex(')') + 2:].split()[1])
+        except (OSError, ValueError, IndexError):
+            break
+    return out
+
+
+def free_domains(n: int = 5, candidates: Iterable[int] = DOMAIN_IDS) -> list:
+    """Up to ``n`` domain ids nobody holds a lease of (and whose ports are unused) right now."""
+    out = []
+    for d in candidates:
+        lease = try_acquire(d)
+        if lease is not None:
+            lease.release()
+            out.append(d)
+            if len(out) >= n:
+                break
+    return out
+
+
+def lease_for_run(domain: Optional[int], *, share: bool = False, preferred: Optional[int] = None):
+    """The domain a run uses and its lease, held for the run's lifetime: (domain, DomainLease or None, note).
+
+    ``domain`` None (nothing explicit): the lease of ``preferred`` if free, else of the lowest free id. An explicit
+    ``domain``: its lease; if another run holds it, :class:`DomainBusy` naming the domain, its holder and free
+    ids -- unless ``share`` (then the run goes on without the lease: run identity keeps the runs apart), or the
+    holder is an ancestor of this process (a caller that leased the domain for its runs: the test sessions)."""
+    if domain is None:
+        lease = acquire(preferred=preferred, timeout_s=0.0)
+        return lease.domain, lease, 'picked'
+    lease = try_acquire(domain, check_ports=False)
+    if lease is not None:
+        return int(domain), lease, 'leased'
+    holder = holder_pid(domain)
+    if holder is not None and holder in _ancestors():
+        return int(domain), None, 'leased by the caller'
+    if share:
+        return int(domain), None, 'shared'
+    free = free_domains()
+    raise DomainBusy(f'ROS domain {domain} is in use by another run on this machine (lease held by pid '
+                     f'{holder if holder is not None else "?"}; {LEASE_DIR / f"{int(domain)}.lock"}): pick a free one '
+                     f'with --domain-id ({", ".join(map(str, free)) or "none free"}), leave --domain-id and '
+                     f'ROS_DOMAIN_ID unset to get one, or add --share-domain to run beside it')

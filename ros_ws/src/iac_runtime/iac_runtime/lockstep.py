@@ -44,6 +44,7 @@ from iac_interfaces.msg import Register, RegisterAck, RunStatus, StepAck, StepTi
 from . import qos as Q
 from . import topics as T
 from .cdr import CanonicalBytes, decoder, encoder, fields_encoder
+from .identity import OTHER_RUN, UNKNOWN_PUBLISHER, ForeignCounter, make_taker, split_members
 from .params import CONFIG_PARAM, flatten_params
 
 REGISTER_PERIOD_S = 0.1        # resend period of Register until the master answers ready
@@ -75,8 +76,8 @@ def stamp_ns(buf):
     return sec * NS_PER_S + nsec
 
 
-_TICK_LE = struct.Struct('<iIQqqQ')
-_ACK_HEAD_LE = struct.Struct('<iIQI')
+_TICK_LE = struct.Struct('<iIQqqQQ')      # stamp, step, t_ns, dt_ns, last_step, run_id
+_ACK_HEAD_LE = struct.Struct('<iIQQI')    # stamp, step, run_id, participant's length
 _ACK_STEP = struct.Struct('<iIQ')
 
 
@@ -85,28 +86,29 @@ class _Tick:
 
 
 def parse_tick(item):
-    """(step, t_ns, dt_ns, last_step) of a StepTick (CDR bytes parsed with struct, ~1 us instead of ~15 us)."""
+    """(step, t_ns, dt_ns, last_step, run_id) of a StepTick (CDR bytes parsed with struct, ~1 us instead of
+    ~15 us)."""
     if isinstance(item, (bytes, bytearray, memoryview)):
-        if item[1] & 1:                       # little-endian CDR: fixed layout Time(8) step t_ns dt_ns last_step
-            _, _, step, t_ns, dt_ns, last = _TICK_LE.unpack_from(item, 4)
-            return step, t_ns, dt_ns, last
+        if item[1] & 1:          # little-endian CDR: fixed layout Time(8) step t_ns dt_ns last_step run_id
+            _, _, step, t_ns, dt_ns, last, run_id = _TICK_LE.unpack_from(item, 4)
+            return step, t_ns, dt_ns, last, run_id
         item = deserialize_message(item, StepTick)
-    return item.step, item.t_ns, item.dt_ns, item.last_step
+    return item.step, item.t_ns, item.dt_ns, item.last_step, item.run_id
 
 
 def parse_ack(item):
-    """(step, participant, error) of a StepAck (CDR bytes parsed with struct)."""
+    """(step, participant, error, run_id) of a StepAck (CDR bytes parsed with struct)."""
     if isinstance(item, (bytes, bytearray, memoryview)):
         if item[1] & 1:
-            _, _, step, n = _ACK_HEAD_LE.unpack_from(item, 4)
-            name = bytes(item[24:24 + n - 1]).decode()
-            pos = 24 + n
+            _, _, step, run_id, n = _ACK_HEAD_LE.unpack_from(item, 4)
+            name = bytes(item[32:32 + n - 1]).decode()
+            pos = 32 + n
             pos += (4 - (pos - 4) % 4) % 4    # CDR alignment is relative to the end of the 4-byte header
             (m,) = struct.unpack_from('<I', item, pos)
             error = bytes(item[pos + 4:pos + 4 + m - 1]).decode() if m > 1 else ''
-            return step, name, error
+            return step, name, error, run_id
         item = deserialize_message(item, StepAck)
-    return item.step, item.participant, item.error
+    return item.step, item.participant, item.error, item.run_id
 
 
 def f64_array(values):
@@ -320,18 +322,18 @@ class Output:
 
 class LightAck:
     """In-process StepAck (see Output.publish_light): the fields parse_ack reads."""
-    __slots__ = ('step', 'participant', 'error')
+    __slots__ = ('step', 'participant', 'error', 'run_id')
 
-    def __init__(self, step, participant, error=''):
-        self.step, self.participant, self.error = step, participant, error
+    def __init__(self, step, participant, error='', run_id=0):
+        self.step, self.participant, self.error, self.run_id = step, participant, error, run_id
 
 
 class LightTick:
     """In-process StepTick (see Output.publish_light)."""
-    __slots__ = ('step', 't_ns', 'dt_ns', 'last_step')
+    __slots__ = ('step', 't_ns', 'dt_ns', 'last_step', 'run_id')
 
-    def __init__(self, step, t_ns, dt_ns, last_step):
-        self.step, self.t_ns, self.dt_ns, self.last_step = step, t_ns, dt_ns, last_step
+    def __init__(self, step, t_ns, dt_ns, last_step, run_id=0):
+        self.step, self.t_ns, self.dt_ns, self.last_step, self.run_id = step, t_ns, dt_ns, last_step, run_id
 
     @property
     def stamp(self):
@@ -346,19 +348,20 @@ def clock_cdr(t_ns):
     return CanonicalBytes(_CDR_LE_HEAD + _STAMP_LE.pack(t_ns // NS_PER_S, t_ns % NS_PER_S))
 
 
-def tick_cdr(step, t_ns, dt_ns, last_step):
-    """Canonical CDR bytes of StepTick(stamp = t_ns, step, t_ns, dt_ns, last_step) (the layout parse_tick reads)."""
+def tick_cdr(step, t_ns, dt_ns, last_step, run_id=0):
+    """Canonical CDR bytes of StepTick(stamp = t_ns, step, t_ns, dt_ns, last_step, run_id) (the layout parse_tick
+    reads)."""
     return CanonicalBytes(_CDR_LE_HEAD + _TICK_LE.pack(t_ns // NS_PER_S, t_ns % NS_PER_S, step, t_ns, dt_ns,
-                                                       last_step))
+                                                       last_step, run_id))
 
 
 class _AckEncoder:
-    """Canonical CDR bytes of a participant's StepAck(stamp, step, participant, error=''): the stamp and step
-    are at fixed offsets (4..20), the rest is the same every step (encoded once by ``iac_runtime.cdr``)."""
+    """Canonical CDR bytes of a participant's StepAck(stamp, step, run_id, participant, error=''): the stamp and
+    step are at fixed offsets (4..20), the rest is the same every step (encoded once by ``iac_runtime.cdr``)."""
     __slots__ = ('tail',)
 
-    def __init__(self, participant):
-        self.tail = fields_encoder(StepAck)({'participant': participant})[4 + _ACK_STEP.size:]
+    def __init__(self, participant, run_id=0):
+        self.tail = fields_encoder(StepAck)({'participant': participant, 'run_id': run_id})[4 + _ACK_STEP.size:]
 
     def __call__(self, step, t_ns):
         return CanonicalBytes(b''.join((_CDR_LE_HEAD, _ACK_STEP.pack(t_ns // NS_PER_S, t_ns % NS_PER_S, step),
@@ -401,6 +404,13 @@ class Agent:
         self.exit_code = 0
         self.final_message = ''
         self.stats = {}
+        # run identity (iac_runtime.identity): the run id every control message must carry, the publisher (DDS
+        # GUID prefix) of the message being handled (set by the Runner; None: in-process or not known), and the
+        # messages ignored as foreign
+        self.run_id = int(self.declare('run_id', 0, 'run identity drawn by run_sim (0: none)', lo=0))
+        self._sender = None
+        self.foreign = ForeignCounter()
+        self.publisher_check = False   # set by the Runner: messages are taken with their publisher
 
     # -- endpoints ------------------------------------------------------------------------------------------
     def _raw_subscription(self, topic, msg_type, handler, qos, raw=True):
@@ -527,10 +537,14 @@ class Participant(Agent):
         self.tickless = False      # set by prepare()
         self._cpu_first_tick = None
         self._tick_sub = None    # created by prepare() if this participant needs the tick (see needs_tick)
-        self._raw_subscription(T.REGISTER_ACK, RegisterAck, self._on_register_ack_bytes, Q.QOS_CONTROL, raw=False)
+        self._master = None       # the clock master's publisher (GUID prefix), bound by its first message of this run
+        self._members = None      # the run's publishers (RegisterAck.members + the master): data only from these
+        self._early = []          # gated inputs taken before the members were known: (input, bytes, publisher)
+        self._raw_subscription(T.REGISTER_ACK, RegisterAck, self._on_register_ack_bytes, Q.QOS_CONTROL_IN,
+                               raw=False)
         self._raw_subscription(T.STATUS, RunStatus, self._on_status_bytes, Q.QOS_LATCHED, raw=False)
         self._ack_pub = self._publisher(StepAck, T.ACK, Q.QOS_CONTROL)
-        self._ack_cdr = _AckEncoder(self.name)
+        self._ack_cdr = _AckEncoder(self.name, self.run_id)
         self._register_pub = self._publisher(Register, T.REGISTER, Q.QOS_CONTROL)
         self._control_outputs = {T.ACK: self._ack_pub, T.REGISTER: self._register_pub}
 
@@ -549,7 +563,8 @@ class Participant(Agent):
             need = type(self).on_tick is not Participant.on_tick or not any(i.gated for i in self._inputs)
         self.tickless = not need
         if need:
-            self._tick_sub = self._raw_subscription(T.TICK, StepTick, self._on_tick_bytes, Q.QOS_CONTROL, raw=False)
+            self._tick_sub = self._raw_subscription(T.TICK, StepTick, self._on_tick_bytes, Q.QOS_CONTROL_IN,
+                                                    raw=False)
 
     # -- declaration API --------------------------------------------------------------------------------
     def add_input(self, topic, msg_type, key=None, *, gated=True, raw=False, qos=None):
@@ -560,7 +575,7 @@ class Participant(Agent):
             raise StateError(f'{self.name}: add_input({topic!r}) after the run started')
         inp = _Input(topic, msg_type, key or topic, gated, raw)
         inp.sub = self._raw_subscription(topic, msg_type, lambda b, i=inp: self._on_input_bytes(i, b),
-                                         qos or Q.QOS_STEP, raw=raw)
+                                         qos or Q.QOS_STEP_IN, raw=raw)
         self._inputs.append(inp)
         self._n_gated += bool(gated)
         return inp.key
@@ -619,7 +634,7 @@ class Participant(Agent):
             ins, in_counts, outs, out_counts = self._endpoint_counts()
             self._register_pub.publish(Register(participant=self.name, nonce=self.nonce, pid=os.getpid(),
                                                 inputs=ins, input_publishers=in_counts, outputs=outs,
-                                                output_subscribers=out_counts))
+                                                output_subscribers=out_counts, run_id=self.run_id))
             self._next_register = now + REGISTER_PERIOD_S
         return self._next_register
 
@@ -629,10 +644,11 @@ class Participant(Agent):
                 reason = (f'macro step mismatch: {self.name} is configured for {self.expected_dt_ns} ns, the clock '
                           f'master runs {int(dt_ns)} ns')
                 self._failed = True
-                self._ack_pub.publish(StepAck(step=0, participant=self.name, error=reason))
+                self._ack_pub.publish(StepAck(step=0, participant=self.name, error=reason, run_id=self.run_id))
                 raise ParticipantFailed(f'{self.name}: {reason}')
             self.dt_ns, self.last_step = int(dt_ns), int(last_step)
             self.started = True
+            self._replay_early()      # (started by a tick before the member list arrived: accepted unchecked)
             for o in self._all_outputs:
                 o.refresh()
             self.on_start(self.dt_ns, self.last_step)
@@ -659,19 +675,59 @@ class Participant(Agent):
             self._thread_first_tick = time.thread_time()
         self._current = (k, t_ns)
 
+    def _from_master(self, topic, run_id):
+        """Is the control message being handled (with this run id) from this run's clock master? Binds the
+        master's publisher on its first message of this run; counts the foreign ones."""
+        if run_id != self.run_id:
+            self.foreign.add(topic, OTHER_RUN)
+            return False
+        sender = self._sender
+        if sender is None:
+            return True                  # in-process delivery (single mode) or no publisher information
+        if self._master is None:
+            self._master = sender
+            if self._members is not None:
+                self._members = self._members | {sender}
+            return True
+        if sender != self._master:
+            self.foreign.add(topic, UNKNOWN_PUBLISHER)
+            return False
+        return True
+
+    def _from_member(self, topic):
+        """Is the data message being handled from a publisher of this run (once the master named them)?"""
+        sender = self._sender
+        if sender is None or self._members is None or sender in self._members:
+            return True
+        self.foreign.add(topic, UNKNOWN_PUBLISHER)
+        if os.environ.get('IAC_DEBUG_IDENTITY'):
+            print(f'{self.name}: foreign {topic} from {sender.hex()} members {sorted(m.hex() for m in self._members)}',
+                  file=sys.stderr, flush=True)
+        return False
+
     def _on_register_ack_bytes(self, buf):
         msg = as_msg(buf, RegisterAck)
         if msg.participant != self.name or msg.nonce != self.nonce:
             return
+        if not self._from_master(T.REGISTER_ACK, msg.run_id):
+            return
         if not msg.accepted:
             raise ParticipantFailed(f'{self.name}: registration refused by the clock master: {msg.message}')
         if msg.ready:
+            if self._members is None and len(msg.members):
+                self._members = split_members(msg.members) | ({self._master} if self._master else set())
             self._ready = True
+            self._replay_early()      # now checked against the members (another run's data is dropped)
             self._start(msg.dt_ns, msg.last_step)
 
-    def _on_status_bytes(self, buf):
+    def _status_of_run(self, buf):
+        """The RunStatus being handled if it is this run's master's, else None (counted)."""
         msg = as_msg(buf, RunStatus)
-        if msg.state in (RunStatus.DONE, RunStatus.FAILED, RunStatus.STOPPED):
+        return msg if self._from_master(T.STATUS, msg.run_id) else None
+
+    def _on_status_bytes(self, buf):
+        msg = self._status_of_run(buf)
+        if msg is not None and msg.state in (RunStatus.DONE, RunStatus.FAILED, RunStatus.STOPPED):
             self._finish_run(msg.state, msg.message)
 
     def _finish_run(self, state, message):
@@ -695,7 +751,7 @@ class Participant(Agent):
         finally:
             self.finish(0, message)
             try:
-                self._ack_pub.publish(StepAck(step=GOODBYE_STEP, participant=self.name))
+                self._ack_pub.publish(StepAck(step=GOODBYE_STEP, participant=self.name, run_id=self.run_id))
             except Exception:  # noqa: BLE001 -- context already shut down
                 pass
 
@@ -705,7 +761,9 @@ class Participant(Agent):
     def _on_tick_bytes(self, buf):
         if self.done or self._failed:
             return
-        k, t_ns, dt_ns, last_step = parse_tick(buf)
+        k, t_ns, dt_ns, last_step, run_id = parse_tick(buf)
+        if (run_id != self.run_id or self._sender is not None) and not self._from_master(T.TICK, run_id):
+            return
         if k <= self._last_done or (self._current is not None and self._current[0] == k):
             return  # duplicate
         if self._current is not None:
@@ -718,9 +776,27 @@ class Participant(Agent):
         self._guard(self.on_tick, k, t_ns)
         self._try_step()
 
-    def _on_input_bytes(self, inp, buf):
+    def _replay_early(self):
+        """Hand the gated inputs that arrived before the run's members were known to :meth:`_on_input_bytes`
+        (with their publishers: checked now; accepted unchecked if the run started without the member list)."""
+        early, self._early = self._early, []
+        for inp, buf, sender in early:
+            self._sender = sender
+            self._on_input_bytes(inp, buf, replay=True)
+        self._sender = None
+
+    def _on_input_bytes(self, inp, buf, replay=False):
         if self._failed:
             return
+        # a gated input comes from a member of the run (a latest-held one may come from a free-running source,
+        # which does not register: not checked); before the members are known it waits (another run on the domain
+        # may already be stepping: its data must not begin this run's step)
+        if inp.gated and self._sender is not None:
+            if self._members is None and not self.started and not replay:
+                self._early.append((inp, buf, self._sender))
+                return
+            if not self._from_member(inp.topic):
+                return
         if not inp.gated:
             inp.latest = buf
             inp.latest_obj = None
@@ -762,9 +838,9 @@ class Participant(Agent):
             if er is not None and not er[1]:
                 er[1] = True
                 self._ack_pub.publish(StepAck(stamp=time_msg(t), step=k, participant=self.name,
-                                              error=END_PREFIX + er[0]))
+                                              error=END_PREFIX + er[0], run_id=self.run_id))
             else:
-                self._ack_pub.publish_light(LightAck(k, self.name), lambda: self._ack_cdr(k, t))
+                self._ack_pub.publish_light(LightAck(k, self.name, run_id=self.run_id), lambda: self._ack_cdr(k, t))
         if self.is_last_step(k):
             self._record_stats()
         elif self.tickless:
@@ -783,7 +859,7 @@ class Participant(Agent):
             self._failed = True
             reason = f'{type(exc).__name__}: {exc}'.splitlines()[0]
             self._ack_pub.publish(StepAck(stamp=time_msg(k * (self.dt_ns or 0)), step=k, participant=self.name,
-                                          error=reason[:500]))
+                                          error=reason[:500], run_id=self.run_id))
             raise ParticipantFailed(f'{self.name} failed at step {k}: {reason}') from exc
 
 
@@ -810,6 +886,9 @@ class Runner:
                 prep()
         # Started by run_sim: stop when it disappears (no orphans even if run_sim is SIGKILLed).
         self._parent_pid = int(os.environ.get('IAC_PARENT_PID', '0') or 0)
+        self._taker = make_taker()   # takes with the publisher's GUID prefix (identity.py); None: rclpy's take
+        for a in self.agents:
+            a.publisher_check = self._taker is not None
         if local_delivery and len(self.agents) > 1:
             self._wire_local()
         self._build()
@@ -844,6 +923,8 @@ class Runner:
         self._subs = [s for a in self.agents for s in a._subs]
         self._srvs = [s for a in self.agents for s in a._services]
         self._by_ptr = {s.sub.handle.pointer: s for s in self._subs}
+        if self._taker is not None:
+            self._cptr = {p: self._taker.handle_of(s.sub.handle) for p, s in self._by_ptr.items()}
         self._srv_by_ptr = {srv.handle.pointer: (srv, h) for srv, h in self._srvs}
         self._ws = _rclpy.WaitSet(len(self._subs), 0, 0, 0, len(self._srvs), 0, self.context.handle)
 
@@ -858,6 +939,8 @@ class Runner:
         handles = [s.sub.handle for s in self._subs]
         srv_handles = [srv.handle for srv, _ in self._srvs]
         by_ptr, srv_by_ptr = self._by_ptr, self._srv_by_ptr
+        taker = self._taker.take if self._taker is not None else None
+        cptrs = self._cptr if self._taker is not None else None
         next_poll = 0.0
         agents = self.agents
         monotonic = time.monotonic
@@ -870,7 +953,9 @@ class Runner:
             n = _QUEUE_BATCH
             while queue and n:
                 sink, item = popleft()
-                if not sink.agent.done:
+                agent = sink.agent
+                if not agent.done:
+                    agent._sender = None        # in-process: from an agent of this process
                     sink.handler(item)
                 n -= 1
             now = monotonic()
@@ -916,11 +1001,22 @@ class Runner:
             ws.wait(int(timeout * 1e9) if timeout > 0 else 0)
             for ptr in ws.get_ready_entities('subscription'):
                 s = by_ptr[ptr]
+                agent = s.agent
+                if taker is not None:        # with the publisher of each message (run identity)
+                    cptr = cptrs[ptr]
+                    while True:
+                        got = taker(cptr)
+                        if got is None:
+                            break
+                        agent._sender = got[1]
+                        s.handler(got[0])
+                    continue
                 take = s.sub.handle.take_message
                 while True:
                     got = take(s.msg_type, True)
                     if got is None:
                         break
+                    agent._sender = None
                     s.handler(got[0])
             if srv_handles:
                 for ptr in ws.get_ready_entities('service'):
@@ -982,6 +1078,10 @@ def _write_stats(agents):
         if a.stats:
             with open(os.path.join(d, f'{a.name}.json'), 'w') as f:
                 json.dump(dict(a.stats, pid=os.getpid()), f)
+        if a.foreign:     # ignored messages of another run / an unknown publisher (summary.json foreign_messages)
+            os.makedirs(os.path.join(d, 'foreign'), exist_ok=True)
+            with open(os.path.join(d, 'foreign', f'{a.name}.json'), 'w') as f:
+                json.dump(a.foreign.as_dict(), f)
 
 
 def participant_main(factory, argv=None):

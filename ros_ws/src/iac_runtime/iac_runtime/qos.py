@@ -13,6 +13,15 @@ QOS_CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability
 # which a reliable writer serves (reliable offered >= best-effort requested).
 QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+# Subscriptions keep more: the topic may also carry another run's messages (a shared domain: run identity drops
+# them only once taken), and a keep-last reader drops its oldest unread sample whichever writer sent it -- with
+# depth 10 a run stalled (descheduled) for ten steps of the other run lost one of its own and deadlocked.
+# (Depth does not take part in QoS matching; the writers keep their depth.)
+SUBSCRIPTION_DEPTH = 1000
+QOS_STEP_IN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+QOS_CONTROL_IN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # Run status: the latest value for late joiners and tools.
 QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -68,15 +68,17 @@ class Recorder(Participant):
         self.n_written = 0
         self._conns = {}
         self._classes = {T.STATUS: RunStatus}
-        for topic, type_name, per_step in ((t.topic, t.type, t.per_step) for t in specs):
+        for topic, type_name, per_step, checked in ((t.topic, t.type, t.per_step, t.checked) for t in specs):
             cls = Clock if type_name == 'rosgraph_msgs/msg/Clock' else msg_class(type_name)
             self._classes[topic] = cls
             self._conns[topic] = self.writer.add_connection(topic, type_name, typestore=self.typestore)
             if per_step:
                 self.add_input(topic, cls, topic, raw=True)
             else:
-                self._raw_subscription(topic, cls, lambda b, c=self._conns[topic]: self._write_now(c, b),
-                                       Q.QOS_STEP, raw=True)
+                # events: only a member's (run identity), unless a free-running source (not registered) sends them
+                write = self._write_member if checked else self._write_now
+                self._raw_subscription(topic, cls, lambda b, c=self._conns[topic], w=write: w(c, b),
+                                       Q.QOS_STEP_IN, raw=True)
         self._status_conn = self.writer.add_connection(T.STATUS, 'iac_interfaces/msg/RunStatus',
                                                        typestore=self.typestore)
         self._state_topics = [t.topic for t in specs if t.per_step and t.type == 'iac_interfaces/msg/VehicleState']
@@ -132,9 +134,17 @@ class Recorder(Participant):
                                                                     t_ns))
         self.n_written += 1
 
+    def _write_member(self, conn, item):
+        if self._sender is None or self._from_member(conn.topic):
+            self._write_now(conn, item)
+
     def _on_status_bytes(self, buf):
+        msg = self._status_of_run(buf)        # only this run's master's status is recorded (run identity)
+        if msg is None:
+            return
         self._write_now(self._status_conn, buf)
-        super()._on_status_bytes(buf)
+        if msg.state in (RunStatus.DONE, RunStatus.FAILED, RunStatus.STOPPED):
+            self._finish_run(msg.state, msg.message)
 
     def on_close(self):
         if self._open:

@@ -17,6 +17,7 @@ A spec with a ``config`` (every scenario participant and the recorder) gets it a
 (lossless JSON, ``iac_runtime.participants.codec``) through the one parameter ``config_file``.
 ``Supervisor.run`` returns a :class:`RunResult`.
 """
+import dataclasses
 import json
 import os
 import shutil
@@ -47,8 +48,11 @@ MASTER_STARTUP_SLACK_S = 30.0   # before: its start-up timeout (counted from its
 
 def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file='', scenario_name='',
               mode='processes', step_timeout_s=10.0, startup_timeout_s=60.0, record=True, version=None,
-              markers_every_n_steps=None):
+              markers_every_n_steps=None, run_id=0):
     """[clock master] + specs + [recorder] for a run writing into out_dir.
+
+    ``run_id``: the run's identity (``iac_runtime.identity.new_run_id``), a ``run_id`` parameter of every node;
+    every control message carries it (0: none, as the node tests run).
 
     ``markers_every_n_steps``: the recorder writes /viz/markers (MarkerArray of the vehicles and the cable)
     every n-th step; default: every 10th step for a scenario run, none without a scenario file (skeleton)."""
@@ -59,7 +63,8 @@ def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file
     rec = None
     if record:
         rec_cfg = RecorderConfig('recorder', str(out_dir / 'bag'), Storage(storage),
-                                 tuple(t.recorded() for s in specs for t in s.outputs), str(scenario_file or ''),
+                                 tuple(dataclasses.replace(t.recorded(), checked=s.role != NodeRole.FREE)
+                                       for s in specs for t in s.outputs), str(scenario_file or ''),
                                  scenario_name, version or software_version(), mode, int(markers_every_n_steps))
         rec = NodeSpec('recorder', 'iac_runtime.recorder', {}, [], NodeRole.RECORDER, rec_cfg)
         participants.append('recorder')
@@ -68,6 +73,8 @@ def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file
         'step_timeout_s': float(step_timeout_s), 'startup_timeout_s': float(startup_timeout_s),
         'status_file': str(out_dir / 'status.json')}, [], NodeRole.CLOCK_MASTER)
     plan = [master] + list(specs) + ([rec] if rec is not None else [])
+    if run_id:
+        plan = [dataclasses.replace(s, params={**s.params, 'run_id': int(run_id)}) for s in plan]
     names = [s.name for s in plan]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -95,6 +102,7 @@ class RunResult:
     cpu_total_s: dict = field(default_factory=dict)  # child name -> CPU seconds (user + system) or None
     exit_codes: dict = field(default_factory=dict)   # child name -> exit code
     stats: dict = field(default_factory=dict)        # pid -> per-process stepping statistics (read_stats)
+    foreign: dict = field(default_factory=dict)      # ignored foreign messages (read_foreign)
 
 
 class Child:
@@ -289,7 +297,7 @@ class Supervisor:
         state, msg, code = self._verdict(status, failure)
         cpu = {c.name: (c.rusage.ru_utime + c.rusage.ru_stime) if c.rusage else None for c in self.children}
         return RunResult(state, msg, code, status, time.monotonic() - t0, cpu,
-                         {c.name: c.returncode for c in self.children}, self.read_stats())
+                         {c.name: c.returncode for c in self.children}, self.read_stats(), self.read_foreign(status))
 
     def _watch(self):
         """Watch the run until it ends -> (failure or None, master hung). It ends when a signal arrives, the master
@@ -396,7 +404,10 @@ class Supervisor:
     def _shutdown(self, first_master=False, grace_s=STOP_GRACE_S):
         master = next((c for c in self.children if c.name in ('clock_master', 'container')), None)
         if first_master and master is not None and master.returncode is None:
-            master.signal(signal.SIGTERM)       # master publishes STOPPED: everybody finishes, the bag closes
+            # master publishes STOPPED: everybody finishes, the bag closes; it gets the signal run_sim got (its
+            # status then says "stopped by SIGINT" after a Ctrl-C), SIGTERM when run_sim stops it for a failure
+            sig = self.stop_signal if self.stop_signal in (signal.SIGINT, signal.SIGTERM) else signal.SIGTERM
+            master.signal(sig)
         if self._wait_all(grace_s):
             return
         if grace_s > 0:
@@ -409,6 +420,27 @@ class Supervisor:
             c.signal(signal.SIGKILL)
         for c in self.children:
             c.reap(block=True)
+
+    def read_foreign(self, status):
+        """The messages the run's nodes ignored as foreign (another run's id, or a publisher not of this run):
+        {'total', 'by_topic': {topic: {kind: n}}, 'by_node': {node: {topic: {kind: n}}}} from the master's status
+        and <out>/stats/foreign/<node>.json (iac_runtime.identity)."""
+        by_node = {}
+        if status.get('foreign_messages'):
+            by_node['clock_master'] = status['foreign_messages']
+        for f in sorted((self.out_dir / 'stats' / 'foreign').glob('*.json')):
+            try:
+                by_node[f.stem] = json.loads(f.read_text())
+            except (OSError, ValueError):
+                continue
+        by_topic, total = {}, 0
+        for counts in by_node.values():
+            for topic, kinds in counts.items():
+                for kind, n in kinds.items():
+                    by_topic.setdefault(topic, {}).setdefault(kind, 0)
+                    by_topic[topic][kind] += int(n)
+                    total += int(n)
+        return {'total': total, 'by_topic': by_topic, 'by_node': by_node}
 
     def read_stats(self):
         """Per-process CPU/wall of the stepping phase from <out>/stats/*.json (one entry per pid)."""

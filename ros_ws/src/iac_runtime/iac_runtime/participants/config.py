@@ -148,10 +148,12 @@ class GuidanceConfig:
 @dataclass(frozen=True)
 class RecordedTopic:
     """One topic the recorder writes: name, type ('pkg/msg/Name'), and whether it carries one message per step
-    (a gated input of the recorder) or arrives on events (written as it comes)."""
+    (a gated input of the recorder) or arrives on events (written as it comes), and whether its publisher is a
+    registered member of the run (checked: run identity) or a free-running source (not registered: unchecked)."""
     topic: str
     type: str
     per_step: bool = True
+    checked: bool = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.topic, str) and self.topic.startswith('/')) or not (
