@@ -115,6 +115,7 @@ def test_node_killed_or_hung_mid_run_is_named_and_nothing_is_lost(fault_results,
     assert (out / 'bag' / 'metadata.yaml').exists()
     n = bag_steps(out / 'bag')
     assert n >= r['done_before'], (n, r['done_before'])   # every step completed before the fault is in the bag
-    assert n >= summary['steps'], (n, summary['steps'])   # and every step the run reports completed
+    # the run's count is the bag's, in every ending (before: a killed master's stale status.json, 310 vs 334)
+    assert summary['steps'] == n, (n, summary['steps'], summary.get('steps_acknowledged'))
     if node != 'clock_master':     # (a dead/hung master's last status.json is up to 0.5 s old: no upper bound)
-        assert n <= summary['steps'] + 1                  # at most the step in flight beyond the completed ones
+        assert n <= summary['steps_acknowledged'] + 1     # at most the step in flight beyond the acknowledged ones

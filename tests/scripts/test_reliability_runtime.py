@@ -173,7 +173,9 @@ def test_signal_to_run_sim_stops_cleanly_finalizes_the_bag_and_leaves_no_process
     bag = r['out'] / 'bag'
     assert (bag / 'metadata.yaml').exists()
     assert bag_steps(bag) >= r['done_before']
-    assert run_status_messages(bag)[-1].state == 4        # RunStatus.STOPPED recorded
+    final = run_status_messages(bag)[-1]
+    assert final.state == 4                               # RunStatus.STOPPED recorded
+    assert final.message == f'stopped by {signal.Signals(sig).name}', final.message   # what happened (issue 12)
     s = json.loads((r['out'] / 'summary.json').read_text())
     assert (s['state'], s['exit_status']) == ('stopped', code)
 

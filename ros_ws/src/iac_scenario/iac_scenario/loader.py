@@ -96,6 +96,26 @@ def yaml_load(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
 
 
+def duplicate_key(text: str) -> tuple[str, str, int, int] | None:
+    """The first key that appears twice in one mapping of the YAML text: (key path of the mapping, key, line of
+    the first, line of the second; lines 1-based), or None. (YAML parsers keep the last value silently.)"""
+    root = yaml.compose(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    stack: list = [(root, '')]
+    while stack:
+        node, path = stack.pop()
+        if isinstance(node, yaml.MappingNode):
+            seen: dict = {}
+            for k, v in node.value:
+                key = k.value if isinstance(k, yaml.ScalarNode) else str(k.value)
+                if key in seen:
+                    return path or '<top level>', key, seen[key] + 1, k.start_mark.line + 1
+                seen[key] = k.start_mark.line
+                stack.append((v, f'{path}.{key}' if path else key))
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend((v, f'{path}.{i}') for i, v in enumerate(node.value))
+    return None
+
+
 # ----------------------------------------------------------------------------------------------- validation
 class _V:
     """Validation helpers bound to one source file name."""
@@ -684,10 +704,14 @@ def scenario_from_text(text: str, source: str = '<text>', overrides: Any = None,
                        timing: Timing | None = None) -> Scenario:
     try:
         raw = yaml_load(text)
+        dup = duplicate_key(text)
     except yaml.YAMLError as e:
         raise ScenarioError(f'{source}: <top level>: not valid YAML: {" ".join(str(e).split())}') from None
     except (ValueError, OverflowError, RecursionError) as e:   # e.g. absurd timestamps / exponents in YAML scalars
         raise ScenarioError(f'{source}: <top level>: not valid YAML: {e}') from None
+    if dup is not None:     # YAML keeps the last value silently: a typo'd copy would override the first
+        raise ScenarioError(f'{source}: {dup[0]}: duplicate key {dup[1]!r} (lines {dup[2]} and {dup[3]}): '
+                            'each key may appear once in a mapping')
     return scenario_from_dict(raw, source, overrides, base_dir, timing)
 
 
