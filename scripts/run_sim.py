@@ -156,7 +156,9 @@ def resolve(args, out):
     sf = out / 'scenario.yaml'
     if args.mode == 'monolithic':
         check_guidance(scen)
-    assembly = assemble(scen)
+    import numpy as np
+    with np.errstate(all='ignore'):   # an impossible input overflows inside: the assembly's own check names it
+        assembly = assemble(scen)
     specs = [] if args.mode == 'monolithic' else node_specs(participant_configs(assembly))
     return Resolved(specs, scen.macro_step_ns, scen.n_steps, sf, scen.name, args.storage or str(scen.recording.storage),
                     scen, assembly, scenario_yaml(scen))

@@ -134,17 +134,18 @@ def test_topic_entries_are_validated():
 
 def test_canonical_zeroes_exactly_the_padding():
     """CDR (XCDR1) layout by hand for a StepAck with participant 'lv' and error 'x': Time 4..12, uint64 step
-    aligned to 8 relative to the header end -> 12..20, string length 20..24, 'lv\\0' 24..27, pad 27..28,
-    length 28..32, 'x\\0' 32..34; data end 34, padded to 36 as Fast DDS does between processes."""
+    aligned to 8 relative to the header end -> 12..20, uint64 run_id 20..28, string length 28..32, 'lv\\0'
+    32..35, pad 35..36, length 36..40, 'x\\0' 40..42; data end 42, padded to 44 as Fast DDS does between
+    processes."""
     from rclpy.serialization import serialize_message
 
     from iac_interfaces.msg import StepAck
     from iac_runtime.lockstep import time_msg
     clean = serialize_message(StepAck(stamp=time_msg(5), step=9, participant='lv', error='x'))
     pads, end = padding_ranges(clean, StepAck)
-    assert pads == [(27, 28)] and end == 34
+    assert pads == [(35, 36)] and end == 42
     dirty = bytearray(clean)
-    dirty[27] = 0xAB                       # what an uninitialized heap buffer may hold
+    dirty[35] = 0xAB                       # what an uninitialized heap buffer may hold
     out = canonical(bytes(dirty), StepAck)
-    assert out == bytes(clean[:27]) + b'\x00' + bytes(clean[28:34]) + b'\x00\x00'
+    assert out == bytes(clean[:35]) + b'\x00' + bytes(clean[36:42]) + b'\x00\x00'
     assert canonical(out, StepAck) == out  # idempotent

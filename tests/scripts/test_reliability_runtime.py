@@ -233,7 +233,7 @@ def test_missing_field_in_a_scenario_file_is_named(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip() == (f'run_sim: error: ScenarioError: {sf}: vehicles.lv.initial.speed_mps: '
                                 'missing required field')
-    assert list((tmp_path / 'out').iterdir()) == []
+    assert not (tmp_path / 'out').exists()     # not even created for a rejected scenario (before: created empty)
 
 
 # ----------------------------------------------------------------------------------------- bad runtime input

@@ -220,11 +220,11 @@ def canonical(buf, msg_type):
 # with a field they do not handle (char, wstring, boolean/byte sequences, ...) falls back to rclpy.
 _FMT = {'boolean': '?', 'uint8': 'B', 'int8': 'b', 'int16': 'h', 'uint16': 'H', 'int32': 'i', 'uint32': 'I',
         'int64': 'q', 'uint64': 'Q', 'float': 'f', 'double': 'd'}
-_SEQ_CODES = {'float': 'f', 'double': 'd', 'int8': 'b', 'int16': 'h', 'uint16': 'H', 'int32': 'i',
-              'uint32': 'I', 'int64': 'q', 'uint64': 'Q'}
+_SEQ_CODES = {'float': 'f', 'double': 'd', 'int8': 'b', 'uint8': 'B', 'int16': 'h', 'uint16': 'H', 'int32': 'i',
+              'uint32': 'I', 'int64': 'q', 'uint64': 'Q'}     # (rclpy decodes uint8[] to array.array('B') too)
 _NP_DTYPES = {'float': '<f4', 'double': '<f8', 'int8': 'i1', 'uint8': 'u1', 'int16': '<i2', 'uint16': '<u2',
               'int32': '<i4', 'uint32': '<u4', 'int64': '<i8', 'uint64': '<u8', 'boolean': '?'}
-_ENC_SEQ_CODES = dict(_SEQ_CODES, uint8='B')     # encoding also handles uint8[] (array.array('B') in rclpy)
+_ENC_SEQ_CODES = dict(_SEQ_CODES)
 _DECODERS = {}
 _ENCODERS = {}
 _FIELDS_ENCODERS = {}
