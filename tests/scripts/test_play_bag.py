@@ -28,8 +28,14 @@ def small_bag(tmp_path_factory):
     return p, tr
 
 
+_LEASES = []
+
+
 def _domain(offset):
-    return str((int(os.environ.get('ROS_DOMAIN_ID', '1')) + offset) % 100 + 1)
+    """A domain no other test session uses (iac_runtime.domain_lease), preferably base + offset; held to the end."""
+    from iac_runtime.domain_lease import acquire
+    _LEASES.append(acquire(preferred=(int(os.environ.get('ROS_DOMAIN_ID', '1')) + offset) % 100 + 1))
+    return str(_LEASES[-1].domain)
 
 
 def _wait_for_line(p, prefix, timeout_s):

@@ -12,7 +12,6 @@ no ``rclpy.init``, no DDS participant, in-process delivery only (the same step f
 import argparse
 import importlib
 import json
-import os
 import sys
 
 import rclpy
@@ -55,7 +54,12 @@ def main(argv=None):
     ap.add_argument('--plan', required=True, help='run plan JSON written by scripts/run_sim.py')
     ap.add_argument('--batch', action='store_true', help='no DDS, no rclpy context (batch mode)')
     args, _ = ap.parse_known_args(argv)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from .dds_profile import apply as apply_dds_profile
+    try:
+        apply_dds_profile()  # loopback-only sockets unless IAC_MULTI_HOST=1 (unchanged when run_sim set it)
+    except Exception as exc:  # noqa: BLE001 -- ConfigError: one line for run_sim
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        return 2
     with open(args.plan) as f:
         plan = json.load(f)
     if args.batch:

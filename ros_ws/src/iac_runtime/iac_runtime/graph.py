@@ -90,7 +90,8 @@ def _vehicle_config(assembly: Assembly, name: str) -> VehicleConfig:
         m_end = float(assembly.cable.end_masses_kg[0 if role == CableEndRole.AIRCRAFT else 1])
     return VehicleConfig(name, sc.macro_step_ns, b.spec, sc.environment, tuple(float(x) for x in b.x0),
                          None if f0 is None else tuple(float(x) for x in f0), role, CABLE_NAME,
-                         None if g is None else g.mode, cable_end_mass_kg=m_end)
+                         None if g is None else g.mode, cable_end_mass_kg=m_end,
+                         guidance_external=g is not None and g.external)
 
 
 def _cable_config(assembly: Assembly) -> CableConfig:

@@ -50,8 +50,6 @@ DIAG_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 
 __all__ = ['write_bag']
 
-BAG_VERSION = 9
-
 
 def _outputs_at(outputs, k):
     """VehicleOutputs-like object of step k from the runner's per-field arrays."""
@@ -76,7 +74,7 @@ def write_bag(assembly, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, mar
     here) and write ``<out_dir>/<bag_name>``.
 
     Returns {'steps', 'bag', 'wall_s', 'topics', 'messages'}."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from .bag_writer import BagWriter
     t0 = time.perf_counter()
     b = assembly if isinstance(assembly, Assembly) else assemble(assembly)
     sc = b.scenario
@@ -85,8 +83,8 @@ def write_bag(assembly, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, mar
     bag = Path(out_dir) / bag_name
     if bag.exists():
         raise FileExistsError(f'{bag} exists already; choose a new directory')
-    plugin = {Storage.MCAP: StoragePlugin.MCAP, Storage.SQLITE3: StoragePlugin.SQLITE3}[Storage(storage)]
-    writer = Writer(bag, version=BAG_VERSION, storage_plugin=plugin)
+    # rosbag2 Jazzy metadata, as the recorder's bags (no publishers)
+    writer = BagWriter(bag, storage=Storage(storage).value)
     writer.open()
     n_msgs = 0
     try:

@@ -47,6 +47,7 @@ class InputPort:
     type: str
     key: InputKey
     gated: bool = True           # step k waits for exactly one message stamped t_k (False: the latest is held)
+    checked: bool = True         # a gated input only from the run's members (False: an external controller's)
 
 
 class OutputRole(enum.StrEnum):

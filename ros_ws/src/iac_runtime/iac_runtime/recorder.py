@@ -14,6 +14,9 @@
   (``custom_data``: iac.scenario_name, iac.software_version, iac.mode).
 * Always finalized: on the run's final status (DONE / FAILED / STOPPED), on SIGINT/SIGTERM and when the
   process fails, the writer is closed (MCAP summary / SQLite metadata written).
+* Crash tolerant (``iac_runtime.bag_writer``): step k is flushed to the file before it is acknowledged, so after a
+  SIGKILL of the recorder the file holds every acknowledged step; run_sim then completes the bag
+  (``iac_runtime.bag_repair.recover``). Bag metadata as rosbag2 Jazzy writes it (offered QoS, type hashes, ros_distro).
 
 Parameter: ``config_file``, its :class:`~iac_runtime.participants.config.RecorderConfig` (bag_path: must not exist;
 storage; topics: ``RecordedTopic``s; scenario_file; scenario_name; software_version; mode; markers_every_n_steps;
@@ -22,7 +25,6 @@ record_clock: /clock as a per-step topic), written by the supervisor from the ru
 import os
 from pathlib import Path
 
-from rosbags.rosbag2 import StoragePlugin, Writer
 from rosgraph_msgs.msg import Clock
 
 from iac_core.config import Storage
@@ -33,13 +35,11 @@ from iac_analysis.typestore import make_typestore
 
 from . import qos as Q
 from . import topics as T
+from .bag_writer import BagWriter, graph_lookup
 from .cdr import canonical, decoder, encoder
 from .markers import MARKER_TOPIC, LocalTangentPlane, marker_array_cdr, markers_from_messages
 from .lockstep import Participant, msg_class, participant_main, read_node_config, stamp_of
 from .participants.config import RecordedTopic, RecorderConfig
-
-STORAGES = {Storage.MCAP: StoragePlugin.MCAP, Storage.SQLITE3: StoragePlugin.SQLITE3}
-BAG_VERSION = 9   # rosbag2 format of Jazzy
 
 
 class Recorder(Participant):
@@ -61,21 +61,24 @@ class Recorder(Participant):
             raise ConfigError(f'{self.name}: a topic is listed twice in topics: {[s.topic for s in cfg.topics]}')
 
         self.typestore = make_typestore()
-        self.writer = Writer(self.bag_path, version=BAG_VERSION, storage_plugin=STORAGES[Storage(cfg.storage)])
+        # crash-tolerant writer, rosbag2 Jazzy metadata (offered QoS and type hashes from the graph): bag_writer
+        self.writer = BagWriter(self.bag_path, storage=Storage(cfg.storage).value, offered=graph_lookup(self.node))
         self.writer.open()
         self._open = True
         self.n_written = 0
         self._conns = {}
         self._classes = {T.STATUS: RunStatus}
-        for topic, type_name, per_step in ((t.topic, t.type, t.per_step) for t in specs):
+        for topic, type_name, per_step, checked in ((t.topic, t.type, t.per_step, t.checked) for t in specs):
             cls = Clock if type_name == 'rosgraph_msgs/msg/Clock' else msg_class(type_name)
             self._classes[topic] = cls
             self._conns[topic] = self.writer.add_connection(topic, type_name, typestore=self.typestore)
             if per_step:
                 self.add_input(topic, cls, topic, raw=True)
             else:
-                self._raw_subscription(topic, cls, lambda b, c=self._conns[topic]: self._write_now(c, b),
-                                       Q.QOS_STEP, raw=True)
+                # events: only a member's (run identity), unless a free-running source (not registered) sends them
+                write = self._write_member if checked else self._write_now
+                self._raw_subscription(topic, cls, lambda b, c=self._conns[topic], w=write: w(c, b),
+                                       Q.QOS_STEP_IN, raw=True)
         self._status_conn = self.writer.add_connection(T.STATUS, 'iac_interfaces/msg/RunStatus',
                                                        typestore=self.typestore)
         self._state_topics = [t.topic for t in specs if t.per_step and t.type == 'iac_interfaces/msg/VehicleState']
@@ -95,6 +98,10 @@ class Recorder(Participant):
         for topic, value in ((T.SCENARIO, text), (T.VERSION, version)):
             conn = self.writer.add_connection(topic, 'std_msgs/msg/String', typestore=self.typestore)
             self.writer.write(conn, 0, self.typestore.serialize_cdr(string_t(data=value), 'std_msgs/msg/String'))
+        self.writer.flush()
+
+    def on_start(self, dt_ns, last_step):
+        self.writer.look_up_offered()     # every publisher is matched now (bag metadata: their QoS and type hash)
 
     def _write_now(self, conn, item):
         if self._open:
@@ -102,6 +109,7 @@ class Recorder(Participant):
             data = item if isinstance(item, (bytes, bytearray, memoryview)) else encoder(cls)(item)
             self.writer.write(conn, stamp_of(item), canonical(data, cls))
             self.n_written += 1
+            self.writer.flush()      # a status is on disk as soon as it arrived
 
     def on_step(self, k, t_ns, inputs):
         write, conns = self.writer.write, self._conns
@@ -111,6 +119,7 @@ class Recorder(Participant):
         self.n_written += len(inputs)
         if self._marker_conn is not None and k % self.markers_every == 0:
             self._write_markers(t_ns, inputs)
+        self.writer.flush()          # step k is on disk (survives a kill of this process) before it is acknowledged
 
     def _write_markers(self, t_ns, inputs):
         """/viz/markers of step k from the step's states (a deterministic function of the recorded bytes); the
@@ -125,9 +134,17 @@ class Recorder(Participant):
                                                                     t_ns))
         self.n_written += 1
 
+    def _write_member(self, conn, item):
+        if self._sender is None or self._from_member(conn.topic):
+            self._write_now(conn, item)
+
     def _on_status_bytes(self, buf):
+        msg = self._status_of_run(buf)        # only this run's master's status is recorded (run identity)
+        if msg is None:
+            return
         self._write_now(self._status_conn, buf)
-        super()._on_status_bytes(buf)
+        if msg.state in (RunStatus.DONE, RunStatus.FAILED, RunStatus.STOPPED):
+            self._finish_run(msg.state, msg.message)
 
     def on_close(self):
         if self._open:

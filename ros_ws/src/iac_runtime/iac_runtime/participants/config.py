@@ -91,6 +91,8 @@ class VehicleConfig:
     guidance: GuidanceMode | None = None            # the mode of the guidance that controls it (None: schedule)
     ground_alt_m: float = GROUND_ALT_M
     cable_end_mass_kg: float = 0.0                  # cable mass riding on it (CableModel.end_masses_kg), its inertia
+    guidance_external: bool = False                 # its guidance is an external controller (a node run_sim does not
+    #                                                 start: its commands come from outside the run's members)
 
     @property
     def type(self) -> VehicleType:
@@ -150,10 +152,12 @@ class GuidanceConfig:
 @dataclass(frozen=True)
 class RecordedTopic:
     """One topic the recorder writes: name, type ('pkg/msg/Name'), and whether it carries one message per step
-    (a gated input of the recorder) or arrives on events (written as it comes)."""
+    (a gated input of the recorder) or arrives on events (written as it comes), and whether its publisher is a
+    registered member of the run (checked: run identity) or a free-running source (not registered: unchecked)."""
     topic: str
     type: str
     per_step: bool = True
+    checked: bool = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.topic, str) and self.topic.startswith('/')) or not (

@@ -56,7 +56,7 @@ def ports(cfg: VehicleConfig) -> Ports:
         ins.append(InputPort(T.cable_force_topic(cfg.cable), INTERFACE_FORCE, FORCE_KEY))
     if cfg.guidance is not None:
         ins.append(InputPort(T.command_topic(cfg.name), VEHICLE_COMMAND, COMMAND_KEY,
-                             gated=cfg.guidance == GuidanceMode.LOCKSTEP))
+                             gated=cfg.guidance == GuidanceMode.LOCKSTEP, checked=not cfg.guidance_external))
     elif cfg.vehicle.type != VehicleType.PRESCRIBED:
         ins.append(InputPort(T.command_topic(cfg.name), VEHICLE_COMMAND, UNDECLARED_KEY, gated=False))
     outs = (OutputPort(T.state_topic(cfg.name), VEHICLE_STATE, OutputRole.STATE),
