@@ -306,6 +306,8 @@ def pick_domain(args):
     exported ROS_DOMAIN_ID is explicit -- its lease is taken, and if another run on this machine holds it the run
     is refused (exit 2) unless --share-domain; without either run_sim picks a domain no other run holds."""
     from iac_runtime.domain_lease import DomainBusy, lease_for_run
+    if args.mode in ('monolithic', 'batch'):          # no DDS: no domain is used (summary.json: null)
+        return None, None
     domain = args.domain_id
     env = os.environ.get('ROS_DOMAIN_ID', '').strip()
     if domain is None and env:
@@ -315,8 +317,6 @@ def pick_domain(args):
             raise RunError(f'ROS_DOMAIN_ID must be an integer domain id, got {env!r}') from None
         if not 0 <= domain <= 101:
             raise RunError(f'ROS_DOMAIN_ID must be in 0..101 (Fast DDS default ports), got {domain}')
-    if args.mode in ('monolithic', 'batch'):          # no DDS: no domain is used (summary.json: null)
-        return None, None
     try:
         domain, lease, how = lease_for_run(domain, share=args.share_domain, preferred=1 + os.getpid() % 100)
     except DomainBusy as exc:

@@ -493,7 +493,10 @@ def assemble(scenario: Scenario, check_stability: bool = True) -> Assembly:
     if not isinstance(scenario, Scenario):
         raise TypeError(f'assemble() takes an iac_core.config.Scenario (iac_scenario.load_scenario), got '
                         f'{type(scenario).__name__}')
-    env = build_environment(scenario.environment)
+    # the start (initial states, the cable's equilibrium, the initial interface forces) is the steady state in the
+    # mean wind: turbulence is a disturbance served from step 0 on (a frozen turbulent field has no steady towed
+    # equilibrium -- the cable moves through it); the assembly's environment is the environment without it
+    env = build_environment(scenario.environment).mean()
     vehicles: dict[str, AssembledVehicle] = {}
     for v in scenario.vehicles:
         model = build_vehicle_model(v, scenario.source)

@@ -166,6 +166,14 @@ class Environment:
         env.t_s = float(t_s)
         return env
 
+    def mean(self) -> 'Environment':
+        """This environment without its turbulence (the mean wind only; itself when there is none)."""
+        if self.turbulence is None:
+            return self
+        env = copy.copy(self)
+        env.turbulence = None
+        return env
+
     def local_frame(self, r_ecef_m):
         """(lat [rad], lon [rad], alt [m], C_ned_from_ecef) at points r (N, 3)."""
         r = np.atleast_2d(np.asarray(r_ecef_m, dtype=float))

@@ -893,7 +893,9 @@ class Runner:
                 prep()
         # Started by run_sim: stop when it disappears (no orphans even if run_sim is SIGKILLed).
         self._parent_pid = int(os.environ.get('IAC_PARENT_PID', '0') or 0)
-        self._taker = make_taker()   # takes with the publisher's GUID prefix (identity.py); None: rclpy's take
+        # takes with the publisher's GUID prefix (identity.py); None: rclpy's take. Batch mode takes nothing from DDS
+        # (every message is in-process, from an agent of this run)
+        self._taker = None if is_local(self.context) else make_taker()
         for a in self.agents:
             a.publisher_check = self._taker is not None
         if local_delivery and len(self.agents) > 1:
@@ -932,6 +934,7 @@ class Runner:
         if is_local(self.context):
             # batch mode: only in-process delivery; a subscription no local agent publishes never receives
             self._subs, self._srvs, self._by_ptr, self._srv_by_ptr, self._ws = [], [], {}, {}, None
+            self._cptr = {}
             return
         self._by_ptr = {s.sub.handle.pointer: s for s in self._subs}
         if self._taker is not None:

@@ -72,8 +72,8 @@ class Recorder(Participant):
             cls = Clock if type_name == 'rosgraph_msgs/msg/Clock' else msg_class(type_name)
             self._classes[topic] = cls
             self._conns[topic] = self.writer.add_connection(topic, type_name, typestore=self.typestore)
-            if per_step:
-                self.add_input(topic, cls, topic, raw=True)
+            if per_step:     # (an external controller's commands: not from a member, not checked)
+                self.add_input(topic, cls, topic, raw=True, checked=checked)
             else:
                 # events: only a member's (run identity), unless a free-running source (not registered) sends them
                 write = self._write_member if checked else self._write_now

@@ -63,7 +63,8 @@ def make_plan(specs, *, out_dir, dt_ns, last_step, storage='mcap', scenario_file
     rec = None
     if record:
         rec_cfg = RecorderConfig('recorder', str(out_dir / 'bag'), Storage(storage),
-                                 tuple(dataclasses.replace(t.recorded(), checked=s.role != NodeRole.FREE)
+                                 tuple(dataclasses.replace(t.recorded(), checked=s.role not in (NodeRole.FREE,
+                                                                                            NodeRole.EXTERNAL))
                                        for s in specs for t in s.outputs), str(scenario_file or ''),
                                  scenario_name, version or software_version(), mode, int(markers_every_n_steps))
         rec = NodeSpec('recorder', 'iac_runtime.recorder', {}, [], NodeRole.RECORDER, rec_cfg)
