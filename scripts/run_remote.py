@@ -40,6 +40,7 @@ def parse_args(argv):
     ap.add_argument('--macro-step', dest='macro_step', help='as given to run_sim.py [s]')
     ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE', help='as given to run_sim.py')
     ap.add_argument('--cable-points', type=int, default=21, help='skeleton only, as given to run_sim.py')
+    ap.add_argument('--no-stability-check', action='store_true', help='as given to run_sim.py')
     a = ap.parse_args(argv)
     if not 1 <= a.run_id < 2 ** 63:
         ap.error(f'--run-id must be in 1..{2 ** 63 - 1}, got {a.run_id}')

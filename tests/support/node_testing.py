@@ -34,9 +34,13 @@ def node_from_config(make_participant, name, path):
 RCLPY_OWN = ('use_sim_time', 'start_type_description_service')    # declared by every rclpy Node
 
 
+# declared by every lock-step agent (iac_runtime.lockstep.Agent): the run identity run_sim hands out
+LOCKSTEP_OWN = ('run_id',)
+
+
 def declared(agent):
-    """The node's declared parameters (name -> value), without rclpy's own."""
-    return {n: p.value for n, p in agent.node._parameters.items() if n not in RCLPY_OWN}
+    """The node's declared parameters (name -> value), without rclpy's own and the lock-step base class's."""
+    return {n: p.value for n, p in agent.node._parameters.items() if n not in RCLPY_OWN + LOCKSTEP_OWN}
 
 
 def endpoints(agent):
