@@ -538,14 +538,15 @@ def _switches(cmds: list, dt_s: float) -> list:
     return out
 
 
-def reference_run(assembly: Assembly | Scenario, rtol: float = 1e-10, **runner_kw: Any) -> ReferenceResult:
-    """Integrate the assembly with ``iac_core.monolithic.MonolithicRunner`` (solve_ivp, tight tolerances).
+def reference_run(assembly: Assembly | Scenario, rtol: float | None = None, **runner_kw: Any) -> ReferenceResult:
+    """Integrate the assembly with ``iac_core.monolithic.MonolithicRunner`` (solve_ivp with error control; ``rtol``
+    None: ``iac_core.monolithic.REFERENCE_RTOL``, atol scaled with it).
 
     The vehicles fly exactly the distributed runtime's command history (the per-step ``CommandProcessor`` output,
     rate limits included, as a piecewise-constant schedule switching at the macro-step boundaries); prescribed
     vehicles move analytically. Outputs at every macro step. A Scenario is assembled first (the assembly's cable
     is integrated in place: assemble again for a second run)."""
-    from .monolithic import MonolithicRunner
+    from .monolithic import REFERENCE_RTOL, MonolithicRunner
     b = assembly if isinstance(assembly, Assembly) else assemble(assembly)
     s = b.scenario
     table = command_table(b)
@@ -556,7 +557,7 @@ def reference_run(assembly: Assembly | Scenario, rtol: float = 1e-10, **runner_k
     states, outputs, res, cable_out = {}, {}, None, {}
     if veh:
         runner = MonolithicRunner(b.environment, veh, cable=b.cable, cable_link=b.cable_link or ('ac', 'cd'),
-                                  rtol=rtol, **runner_kw)
+                                  rtol=REFERENCE_RTOL if rtol is None else rtol, **runner_kw)
         res = runner.run(s.duration_s, s.macro_step_s)
         if res.times_s.shape[0] != k_all.shape[0]:
             raise StateError(f'reference run returned {res.times_s.shape[0]} output times, expected {k_all.shape[0]}')

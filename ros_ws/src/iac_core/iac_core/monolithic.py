@@ -1,5 +1,13 @@
 """Monolithic reference runner: every vehicle (and optionally a cable) in one ODE, integrated by scipy
-``solve_ivp`` at tight tolerances. This is the reference the distributed simulation is compared with.
+``solve_ivp`` (DOP853) with error control. This is the reference the distributed simulation is compared with.
+
+Tolerances: ``rtol`` (default ``REFERENCE_RTOL`` = 1e-8) and, per component, ``atol = rtol x scale`` with the
+scales ``ATOL_SCALE_POSITION_M``, ``ATOL_SCALE_VELOCITY_MPS`` and ``ATOL_SCALE_CABLE`` (at rtol 1e-10 these are the
+former fixed defaults 1e-6 m, 1e-9 m/s, 1e-9). An ``atol`` that does not shrink with ``rtol`` was what made the
+reference slow: the cable's elastic coordinates sat at atol 1e-9 whatever rtol said (study 1, modal beam, 2 s:
+10445 right-hand sides at rtol 1e-10, 6851 at "rtol 1e-7"; 653 with atol scaled as well). The reference's own
+accuracy is checked against a run at 100x tighter tolerances through study 1's alpha step
+(``tests/iac_core/test_reference_accuracy.py``; numbers in docs/verification.md).
 
 Combined state: the vehicles' 6-states in the order of the ``vehicles`` dict, then the cable state.
 
@@ -13,6 +21,15 @@ evaluation the ends are built from the aircraft and device states -- ``AircraftE
 in body axes (the commanded Euler angles are held relative to NED; rates of a callable schedule are not included),
 end accelerations from the non-cable forces -- and ``cable.derivative(t, y, ends, env)`` returns the cable state
 rate and the ``EndForces``, which are applied to the aircraft and the device.
+
+End accelerations (the same physics as the distributed runtime, whose vehicle states carry the total
+acceleration): the ends carry each vehicle's *total* acceleration, its own forces plus the cable's. A model whose
+``derivative`` reads them (the modal beam: the frame inertia of the cable on the aircraft's acceleration) makes
+that an algebraic loop, a = a_own + F(a)/m; it is solved by one fixed-point pass (a second cable evaluation with
+a = a_own + F(a_own)/m), whose error is (m_cable/m_vehicle)^2 of the frame-inertia force (500 kg on the 200 t
+aircraft: 6e-6 of ~12 N). Whether a model reads them is probed once at construction (``derivative`` with and
+without end accelerations); the models that do not (rigid, lumped mass) cost one evaluation. The recorded outputs
+(``_collect``) use the same ends.
 """
 from dataclasses import dataclass, field
 
@@ -22,6 +39,39 @@ from scipy.integrate import solve_ivp
 from .cable.base import AircraftEnd, CableEnds, DeviceEnd
 from .dynamics import aero_thrust_force, sample_point_values, dcm_body_from_ned, transport_rate_ned, vehicle_outputs
 from .errors import ConfigError, StateError
+
+REFERENCE_RTOL = 1e-7             # through study 1's alpha step: CD within 2e-7 m, tensions within 0.03 N of rtol 1e-9
+ATOL_SCALE_POSITION_M = 1e4       # atol = rtol x scale [m]: 1e-4 m at the default rtol (rtol |r_ecef| is ~6e-2 m)
+ATOL_SCALE_VELOCITY_MPS = 10.0    # [m/s]: 1e-7 m/s at the default rtol
+ATOL_SCALE_CABLE = 10.0           # cable states (modal coordinates [m, rad] and rates, node positions/velocities)
+# max step = STABLE_STEP_NUMBER / (spectral radius of the right-hand side's Jacobian at t = 0): DOP853's stability
+# interval on the negative real axis is ~[-6, 0]; half of it keeps every trial stage of a rejected step bounded (the
+# lumped-mass chain's highest mode, 2 sqrt(EA/l0 / (mu l0)) = 690 rad/s at N = 20: without it a trial stage at
+# rtol 1e-7 left the atmosphere's range). For the modal beam (72 rad/s) and the rigid cable it does not bind.
+STABLE_STEP_NUMBER = 3.0
+
+
+class _LastSampleEnvironment:
+    """The environment with its last ``sample`` remembered: the fixed-point pass evaluates the cable twice at the
+    same interpolation points (they depend on the state, not on the end accelerations), and the second
+    evaluation reuses the sample of the first (the same numbers: it is the same call). Everything else is the
+    wrapped environment's."""
+
+    def __init__(self, env):
+        self._env = env
+        self._key = None
+        self._sample = None
+
+    def sample(self, r_ecef_m):
+        r = np.asarray(r_ecef_m, dtype=float)
+        key = (r.shape, r.tobytes())
+        if key != self._key:
+            self._sample = self._env.sample(r)
+            self._key = key
+        return self._sample
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
 
 
 class CommandSchedule:
@@ -68,8 +118,8 @@ class MonolithicResult:
 class MonolithicRunner:
     """Integrate several vehicles (+ cable) together with solve_ivp."""
 
-    def __init__(self, environment, vehicles, cable=None, cable_link=('ac', 'cd'), rtol=1e-10, atol=None,
-                 method='DOP853', max_step=np.inf):
+    def __init__(self, environment, vehicles, cable=None, cable_link=('ac', 'cd'), rtol=REFERENCE_RTOL, atol=None,
+                 method='DOP853', max_step=None):
         if not vehicles:
             raise ConfigError('MonolithicRunner needs at least one vehicle')
         self.env = environment
@@ -99,15 +149,67 @@ class MonolithicRunner:
         self.y0 = np.concatenate(x0)
         self.n_veh = len(self.names)
         self.rtol = float(rtol)
-        # default atol: 1e-6 m on positions, 1e-9 m/s on velocities (with rtol 1e-10 the relative part, 6e-4 m on
-        # ECEF positions of 6.4e6 m, dominates; atol matters only for components passing through zero)
+        if not (np.isfinite(self.rtol) and 0.0 < self.rtol < 1.0):
+            raise ConfigError(f'MonolithicRunner rtol must be in (0, 1), got {rtol!r}')
+        # default atol: rtol x the per-component scales (module docstring)
         if atol is None:
-            atol = np.concatenate([np.r_[np.full(3, 1e-6), np.full(3, 1e-9)]] * self.n_veh
-                                  + ([np.full(cable.state_size, 1e-9)] if cable is not None else []))
+            atol = self.rtol * np.concatenate(
+                [np.r_[np.full(3, ATOL_SCALE_POSITION_M), np.full(3, ATOL_SCALE_VELOCITY_MPS)]] * self.n_veh
+                + ([np.full(cable.state_size, ATOL_SCALE_CABLE)] if cable is not None else []))
         self.atol = atol
         self.method = method
-        self.max_step = max_step
         self.nfev = 0
+        self._outputs_take_env = None
+        self.reads_end_accelerations = cable is not None and self._probe_end_accelerations()
+        self.spectral_radius_per_s = self._spectral_radius() if max_step is None and cable is not None else None
+        if max_step is None:
+            max_step = np.inf if not self.spectral_radius_per_s else STABLE_STEP_NUMBER / self.spectral_radius_per_s
+        self.max_step = max_step
+
+    def _spectral_radius(self):
+        """Largest |eigenvalue| [1/s] of the right-hand side's Jacobian at the initial state (forward differences:
+        vehicle positions by 1 mm, velocities by 1 mm/s, cable states by 1e-5 (m, m/s, rad: a node's ECEF position
+        or a modal amplitude alike; ~30 N in a lumped-mass segment, far above the rounding of ECEF positions)."""
+        cmds = self.commands(0.0)
+        state = np.array(self.cable.get_state(), dtype=float, copy=True)
+        try:
+            f0 = self._rhs(0.0, self.y0, cmds)
+            n = self.y0.size
+            jac = np.empty((n, n))
+            for j in range(n):
+                h = 1e-3 if j < 6 * self.n_veh else 1e-5
+                y = self.y0.copy()
+                y[j] += h
+                jac[:, j] = (self._rhs(0.0, y, cmds) - f0) / h
+        finally:
+            self.cable.set_state(state)
+            self.nfev = 0
+        return float(np.max(np.abs(np.linalg.eigvals(jac))))
+
+    def _probe_end_accelerations(self):
+        """Does ``cable.derivative`` depend on the ends' accelerations? (Evaluated at the initial state with zero and
+        with 1 m/s^2 end accelerations; an exact comparison: a model that does not read them returns identical
+        numbers.)"""
+        nv = self.n_veh
+        cmds = self.commands(0.0)
+        rs = self.y0[:6 * nv].reshape(nv, 6)
+        xs = {n: rs[i] for i, n in enumerate(self.names)}
+        es = self.env.sample(rs[:, :3])
+        yc = self.y0[6 * nv:]
+        state = np.array(self.cable.get_state(), dtype=float, copy=True)
+        try:
+            base = self.cable.derivative(0.0, yc, self._ends(xs, cmds, {n: np.zeros(3) for n in self.names}, es),
+                                         self.env)
+            one = self.cable.derivative(0.0, yc, self._ends(xs, cmds, {n: np.ones(3) for n in self.names}, es),
+                                        self.env)
+        finally:
+            self.cable.set_state(state)
+
+        def flat(res):
+            dy, f = res
+            return np.concatenate((np.asarray(dy, float).ravel(), np.asarray(f.force_on_aircraft_ecef_N, float),
+                                   np.asarray(f.force_on_device_ecef_N, float)))
+        return not np.array_equal(flat(base), flat(one))
 
     # -- the combined right-hand side -----------------------------------------------------------------
     def _ends(self, xs, cmds, acc_nc, es):
@@ -129,14 +231,13 @@ class MonolithicRunner:
     def commands(self, t):
         return {n: self.schedules[n](t) for n in self.names}
 
-    def _rhs(self, t, y, cmds):
-        self.nfev += 1
+    def _evaluate(self, t, y, cmds):
+        """(xs, accelerations incl. the cable's, cable (dy, EndForces, ends) or None) at (t, y)."""
         nv = self.n_veh
         rs = y[:6 * nv].reshape(nv, 6)
         es = self.env.sample(rs[:, :3])
         w = self.env.omega_ecef_radps[2]
-        dy = np.empty_like(y)
-        xs, acc_nc = {}, {}
+        xs, acc = {}, {}
         for i, name in enumerate(self.names):
             veh = self.models[name]
             rho, a_s, wind, c_ne, g = sample_point_values(es, i)
@@ -144,31 +245,53 @@ class MonolithicRunner:
             vl = v.tolist()
             f = aero_thrust_force(vl, veh, cmds[name], rho, a_s, wind, c_ne)
             m = veh.mass_kg
-            acc = np.array((f[0] / m + g[0] + 2.0 * w * vl[1], f[1] / m + g[1] - 2.0 * w * vl[0], f[2] / m + g[2]))
+            acc[name] = np.array((f[0] / m + g[0] + 2.0 * w * vl[1], f[1] / m + g[1] - 2.0 * w * vl[0],
+                                  f[2] / m + g[2]))
             xs[name] = rs[i]
-            acc_nc[name] = acc
-        if self.cable is not None:
-            yc = y[6 * nv:]
-            ends = self._ends(xs, cmds, acc_nc, es)
+        if self.cable is None:
+            return xs, acc, None
+        yc = y[6 * nv:]
+        a_name, d_name = self.cable_link
+        m_a, m_d = self.models[a_name].mass_kg, self.models[d_name].mass_kg
+        ends = self._ends(xs, cmds, acc, es)
+        if self.reads_end_accelerations:
+            env = _LastSampleEnvironment(self.env)
+            dyc, forces = self.cable.derivative(t, yc, ends, env)
+            # the ends' total accelerations (module docstring): one fixed-point pass
+            a_tot = dict(acc)
+            a_tot[a_name] = acc[a_name] + np.asarray(forces.force_on_aircraft_ecef_N) / m_a
+            a_tot[d_name] = acc[d_name] + np.asarray(forces.force_on_device_ecef_N) / m_d
+            ends = self._ends(xs, cmds, a_tot, es)
+            dyc, forces = self.cable.derivative(t, yc, ends, env)
+        else:
             dyc, forces = self.cable.derivative(t, yc, ends, self.env)
-            dy[6 * nv:] = dyc
-            a_name, d_name = self.cable_link
-            acc_nc[a_name] = acc_nc[a_name] + np.asarray(forces.force_on_aircraft_ecef_N) / self.models[a_name].mass_kg
-            acc_nc[d_name] = acc_nc[d_name] + np.asarray(forces.force_on_device_ecef_N) / self.models[d_name].mass_kg
+        acc[a_name] = acc[a_name] + np.asarray(forces.force_on_aircraft_ecef_N) / m_a
+        acc[d_name] = acc[d_name] + np.asarray(forces.force_on_device_ecef_N) / m_d
+        return xs, acc, (dyc, forces, ends)
+
+    def _rhs(self, t, y, cmds):
+        self.nfev += 1
+        nv = self.n_veh
+        xs, acc, cab = self._evaluate(t, y, cmds)
+        dy = np.empty_like(y)
+        if cab is not None:
+            dy[6 * nv:] = cab[0]
         for i, name in enumerate(self.names):
-            dy[6 * i:6 * i + 3] = rs[i, 3:]
-            dy[6 * i + 3:6 * i + 6] = acc_nc[name]
+            dy[6 * i:6 * i + 3] = xs[name][3:]
+            dy[6 * i + 3:6 * i + 6] = acc[name]
         return dy
 
     def _cable_forces(self, t, y, cmds):
-        """EndForces at (t, y) (for the outputs)."""
-        nv = self.n_veh
-        rs = y[:6 * nv].reshape(nv, 6)
-        xs = {n: rs[i] for i, n in enumerate(self.names)}
-        zero = {n: np.zeros(3) for n in self.names}
-        ends = self._ends(xs, cmds, zero, self.env.sample(rs[:, :3]))
-        _, forces = self.cable.derivative(t, y[6 * nv:], ends, self.env)
-        return ends, forces
+        """(CableEnds with the total end accelerations, EndForces) at (t, y) (for the outputs)."""
+        _, _, cab = self._evaluate(t, y, cmds)
+        return cab[2], cab[1]
+
+    def _cable_outputs(self, ends):
+        """``cable.outputs`` with the environment where the model takes it (``iac_core.assembly.cable_outputs``)."""
+        if self._outputs_take_env is None:
+            import inspect
+            self._outputs_take_env = 'env' in inspect.signature(self.cable.outputs).parameters
+        return self.cable.outputs(ends, self.env) if self._outputs_take_env else self.cable.outputs(ends)
 
     # -- run --------------------------------------------------------------------------------------------
     def run(self, t_end, output_dt, t0=0.0):
@@ -223,7 +346,7 @@ class MonolithicRunner:
                 fext[self.cable_link[0]] = forces.force_on_aircraft_ecef_N
                 fext[self.cable_link[1]] = forces.force_on_device_ecef_N
                 self.cable.set_state(ys[k, 6 * nv:])
-                co = self.cable.outputs(ends)
+                co = self._cable_outputs(ends)
                 for key, val in vars(co).items():
                     cable_out.setdefault(key, []).append(np.asarray(val, dtype=float))
                 cable_out.setdefault('force_on_aircraft_ecef_N', []).append(np.asarray(forces.force_on_aircraft_ecef_N))

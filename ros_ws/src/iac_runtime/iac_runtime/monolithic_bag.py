@@ -52,7 +52,7 @@ def _outputs_at(outputs, k):
     return SimpleNamespace(**{f: (v[k] if np.ndim(v) else v) for f, v in outputs.items()})
 
 
-def write_bag(assembly, out_dir, storage='mcap', bag_name='bag', rtol=1e-10, markers_every_n_steps=10,
+def write_bag(assembly, out_dir, storage='mcap', bag_name='bag', rtol=None, markers_every_n_steps=10,
               **runner_kw):
     """Run the monolithic reference of ``assembly`` (an ``iac_core.assembly.Assembly``, or a Scenario assembled
     here) and write ``<out_dir>/<bag_name>``.

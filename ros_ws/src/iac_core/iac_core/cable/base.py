@@ -273,6 +273,11 @@ class CableModel(ABC):
     @abstractmethod
     def outputs(self, ends: CableEnds) -> CableOutputs: ...
 
+    def sync(self, t: float, ends: CableEnds) -> None:
+        """Bring the state to time t for the ends received for t, before ``outputs`` at t (a model whose ``step``
+        corrects its state for the CD's actual path at the start of the next step applies that correction here;
+        idempotent). Default: nothing to do."""
+
 
 def body_vector_path_ecef(aircraft: AircraftEnd, taus_s, u_body):
     """ECEF components (n, 3) of a body-fixed vector ``u_body`` at the times ``taus_s`` (n,) after the

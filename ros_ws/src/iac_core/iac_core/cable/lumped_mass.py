@@ -546,6 +546,23 @@ class LumpedMassCable(CableModel):
     # ------------------------------------------------------------------ 'jacobian' coupling
     JACOBIAN_EPS_M = 1e-3      # CD path perturbation of the linear response (the response is linear far beyond)
 
+    def sync(self, t, ends):
+        """The state at t for the ends received for t: the 'jacobian' coupling's pending correction for the CD's
+        actual deviation from the path the last step assumed (what ``step`` applies first; ``outputs`` at t
+        before ``step`` need it: 1 mm of CD deviation is ~3 kN in the end segment). Idempotent; a no-op when no
+        correction is pending or it belongs to another time."""
+        if self._corr is not None and abs(self._corr[3] - t) <= 1e-9 * max(1.0, abs(t)):
+            jac, pc_prev, dtp, _ = self._corr           # pc_prev: the reference CD [r, v] at t (a list)
+            x_cd = ends.device.r_ecef_m.tolist() + ends.device.v_ecef_mps.tolist()
+            dr, dv = [a - b for a, b in zip(x_cd[:3], pc_prev[:3])], [a - b for a, b in zip(x_cd[3:], pc_prev[3:])]
+            # s^3, s^4 coefficients (delta, delta'): a3 = 4 dr - dt dv, a4 = dt dv - 3 dr
+            a3 = np.array([4.0 * r - dtp * v for r, v in zip(dr, dv)])
+            a4 = np.array([dtp * v - 3.0 * r for r, v in zip(dr, dv)])
+            y = np.concatenate((self._r.ravel(), self._v.ravel())) + jac[:, :3] @ a3 + jac[:, 3:] @ a4
+            k = self.n_segments - 1
+            self._r, self._v = y[:3 * k].reshape(k, 3), y[3 * k:].reshape(k, 3)
+        self._corr = None
+
     def _step_jacobian(self, t, dt, ends, env, n_sub):
         """Macro step with the interface Jacobian (docs/cable.md, "Coupling"): the sub-step loop runs as a batch
         of 7 CD paths, the reference path and the reference plus eps p_k(tau/dt) e_j, p_3 = s^3, p_4 = s^4
@@ -564,17 +581,7 @@ class LumpedMassCable(CableModel):
         their light cone only; the arithmetic is operation for operation that of the plain formulas in the
         comments (the same floats as the straightforward batch of 7 full chains, bit for bit)."""
         p = self.params
-        if self._corr is not None and abs(self._corr[3] - t) <= 1e-9 * max(1.0, abs(t)):
-            jac, pc_prev, dtp, _ = self._corr           # pc_prev: the reference CD [r, v] at t (a list)
-            x_cd = ends.device.r_ecef_m.tolist() + ends.device.v_ecef_mps.tolist()
-            dr, dv = [a - b for a, b in zip(x_cd[:3], pc_prev[:3])], [a - b for a, b in zip(x_cd[3:], pc_prev[3:])]
-            # s^3, s^4 coefficients (delta, delta'): a3 = 4 dr - dt dv, a4 = dt dv - 3 dr
-            a3 = np.array([4.0 * r - dtp * v for r, v in zip(dr, dv)])
-            a4 = np.array([dtp * v - 3.0 * r for r, v in zip(dr, dv)])
-            y = np.concatenate((self._r.ravel(), self._v.ravel())) + jac[:, :3] @ a3 + jac[:, 3:] @ a4
-            k = self.n_segments - 1
-            self._r, self._v = y[:3 * k].reshape(k, 3), y[3 * k:].reshape(k, 3)
-        self._corr = None
+        self.sync(t, ends)
         h = dt / n_sub
         reuse = (self._jac_cache is not None and self._jac_cache[3] < self.jacobian_every
                  and self._jac_cache[4] == n_sub)

@@ -6,7 +6,8 @@ Per lock-step k:
   environment is sampled there once per step and held over the step (the cable contract); the extrapolation
   error of the points (O(dt^3) jerk terms, sub-millimetre) is irrelevant for gravity and air data.
 * ``step(k, t_ns, ac_msg, cd_msg, env_msg)`` -> (InterfaceForce fields, CableState fields): the ends at t_k from
-  the AC and CD states stamped t_k; the outputs (tensions, deflections) at t_k; then ``cable.step`` over
+  the AC and CD states stamped t_k; the outputs (tensions, deflections) at t_k on those ends (the model's state at
+  t_k; the AC and CD accelerations are the vehicles' total ones, cable force included); then ``cable.step`` over
   [t_k, t_k+1] returns the end forces at t_k, their rates and the CD-end impedance about the CD path
   extrapolated from its state at t_k (r0, v0, a0 = the CD's position, velocity, acceleration at t_k). At the
   final step K only the outputs and the end forces at t_K (``cable.derivative``) are published.
@@ -62,7 +63,6 @@ class CableCore:
         self.ac_name, self.cd_name = cfg.link
         self.dt_s = cfg.dt_ns / NS_PER_S
         self.ends_prev = None
-        self._next_outputs = None
 
     @staticmethod
     def ends_from_msgs(ac_msg, cd_msg):
@@ -83,18 +83,19 @@ class CableCore:
         env, _ = C.env_from_msg(env_msg, self.name)
         cd = ends.device
         if last:
+            self.cable.sync(t_s, ends)
             _, ef = self.cable.derivative(t_s, self.cable.get_state(), ends, env)
             out = cable_outputs(self.cable, ends, env)
             res, substeps = end_of_run_result(ef, out), 0
         else:
-            # outputs at t_k: the model's own outputs at the end of step k-1 (same elastic state; the frame on the
-            # ends extrapolated over step k-1, i.e. O(dt^3) off the ends received now) -- saves one model evaluation
-            # per step; at k = 0 (or if the model gives none) evaluated on the received ends
-            out = self._next_outputs
-            if out is None:
-                out = cable_outputs(self.cable, ends, env)
+            # outputs at t_k: the model's state at t_k on the ends received for t_k (the ends its forces at t_k are
+            # computed on, and those the monolithic reference records). Not the model's end-of-step-(k-1) outputs
+            # (the frame and the CD on the ends extrapolated over step k-1): with the CD out of its predicted
+            # path those differ by the end force's response to the CD's deviation (~30 N at t = 0.01 s when the
+            # CD started out of balance; test_cable_outputs_are_on_the_received_ends).
+            self.cable.sync(t_s, ends)
+            out = cable_outputs(self.cable, ends, env)
             res = self.cable.step(t_s, self.dt_s, ends, env)
-            self._next_outputs = res.outputs
             substeps = res.substeps
         self.ends_prev = ends
         force = C.interface_force_fields(k, t_ns, self.name, self.ac_name, self.cd_name, res, cd.r_ecef_m,
