@@ -231,60 +231,80 @@ class MonolithicRunner:
     def commands(self, t):
         return {n: self.schedules[n](t) for n in self.names}
 
-    def _evaluate(self, t, y, cmds):
-        """(xs, accelerations incl. the cable's, cable (dy, EndForces, ends) or None) at (t, y)."""
-        nv = self.n_veh
-        rs = y[:6 * nv].reshape(nv, 6)
-        es = self.env.sample(rs[:, :3])
+    def _non_cable_accelerations(self, rs, cmds, es):
+        """({name: state}, {name: dv/dt without the cable force}) of the vehicles (es: their EnvSample)."""
         w = self.env.omega_ecef_radps[2]
-        xs, acc = {}, {}
+        xs, acc_nc = {}, {}
         for i, name in enumerate(self.names):
             veh = self.models[name]
             rho, a_s, wind, c_ne, g = sample_point_values(es, i)
-            v = rs[i, 3:]
-            vl = v.tolist()
+            vl = rs[i, 3:].tolist()
             f = aero_thrust_force(vl, veh, cmds[name], rho, a_s, wind, c_ne)
             m = veh.mass_kg
-            acc[name] = np.array((f[0] / m + g[0] + 2.0 * w * vl[1], f[1] / m + g[1] - 2.0 * w * vl[0],
-                                  f[2] / m + g[2]))
+            acc_nc[name] = np.array((f[0] / m + g[0] + 2.0 * w * vl[1], f[1] / m + g[1] - 2.0 * w * vl[0],
+                                     f[2] / m + g[2]))
             xs[name] = rs[i]
-        if self.cable is None:
-            return xs, acc, None
-        yc = y[6 * nv:]
-        a_name, d_name = self.cable_link
-        m_a, m_d = self.models[a_name].mass_kg, self.models[d_name].mass_kg
-        ends = self._ends(xs, cmds, acc, es)
-        if self.reads_end_accelerations:
-            env = _LastSampleEnvironment(self.env)
-            dyc, forces = self.cable.derivative(t, yc, ends, env)
-            # the ends' total accelerations (module docstring): one fixed-point pass
-            a_tot = dict(acc)
-            a_tot[a_name] = acc[a_name] + np.asarray(forces.force_on_aircraft_ecef_N) / m_a
-            a_tot[d_name] = acc[d_name] + np.asarray(forces.force_on_device_ecef_N) / m_d
-            ends = self._ends(xs, cmds, a_tot, es)
-            dyc, forces = self.cable.derivative(t, yc, ends, env)
-        else:
-            dyc, forces = self.cable.derivative(t, yc, ends, self.env)
-        acc[a_name] = acc[a_name] + np.asarray(forces.force_on_aircraft_ecef_N) / m_a
-        acc[d_name] = acc[d_name] + np.asarray(forces.force_on_device_ecef_N) / m_d
-        return xs, acc, (dyc, forces, ends)
+        return xs, acc_nc
 
     def _rhs(self, t, y, cmds):
         self.nfev += 1
         nv = self.n_veh
-        xs, acc, cab = self._evaluate(t, y, cmds)
+        rs = y[:6 * nv].reshape(nv, 6)
+        es = self.env.sample(rs[:, :3])
         dy = np.empty_like(y)
-        if cab is not None:
-            dy[6 * nv:] = cab[0]
+        xs, acc_nc = self._non_cable_accelerations(rs, cmds, es)
+        if self.cable is not None:
+            dyc, _, _, acc = self._cable_coupling(t, y[6 * nv:], xs, cmds, acc_nc, es)
+            dy[6 * nv:] = dyc
+            acc_nc.update(acc)
         for i, name in enumerate(self.names):
-            dy[6 * i:6 * i + 3] = xs[name][3:]
-            dy[6 * i + 3:6 * i + 6] = acc[name]
+            dy[6 * i:6 * i + 3] = rs[i, 3:]
+            dy[6 * i + 3:6 * i + 6] = acc_nc[name]
         return dy
 
+    def _totals(self, forces, acc_nc):
+        """{aircraft, device: total acceleration} for the end forces. A model's ``end_masses_kg`` (m_a, m_d), if
+        it has them, ride on the end vehicles: the end forces include their weight and drag but not their inertia,
+        so each end vehicle moves with its mass plus m_e: a = a_nc + (F - m_e a_nc) / (m + m_e)."""
+        a_name, d_name = self.cable_link
+        m_ea, m_ed = self._end_masses()
+        ma, md = self.models[a_name].mass_kg, self.models[d_name].mass_kg
+        f_a = np.asarray(forces.force_on_aircraft_ecef_N, dtype=float)
+        f_d = np.asarray(forces.force_on_device_ecef_N, dtype=float)
+        acc_a = acc_nc[a_name] + ((f_a - m_ea * acc_nc[a_name]) if m_ea else f_a) / (ma + m_ea)
+        acc_d = acc_nc[d_name] + ((f_d - m_ed * acc_nc[d_name]) if m_ed else f_d) / (md + m_ed)
+        return {a_name: acc_a, d_name: acc_d}
+
+    def _cable_coupling(self, t, yc, xs, cmds, acc_nc, es):
+        """(cable state rate, CableEnds, EndForces, {aircraft, device: total acceleration}) at (t, y).
+
+        The ends carry the vehicles' total accelerations (module docstring): for a model that reads them, one
+        fixed-point pass (the second evaluation with the accelerations the first one's forces give; the same
+        interpolation points, so the environment sample is reused)."""
+        if not self.reads_end_accelerations:
+            ends = self._ends(xs, cmds, acc_nc, es)
+            dyc, forces = self.cable.derivative(t, yc, ends, self.env)
+            return dyc, ends, forces, self._totals(forces, acc_nc)
+        env = _LastSampleEnvironment(self.env)
+        dyc, forces = self.cable.derivative(t, yc, self._ends(xs, cmds, acc_nc, es), env)
+        a_tot = dict(acc_nc)
+        a_tot.update(self._totals(forces, acc_nc))
+        ends = self._ends(xs, cmds, a_tot, es)
+        dyc, forces = self.cable.derivative(t, yc, ends, env)
+        return dyc, ends, forces, self._totals(forces, acc_nc)
+
+    def _end_masses(self):
+        return tuple(float(m) for m in getattr(self.cable, 'end_masses_kg', (0.0, 0.0)))
+
     def _cable_forces(self, t, y, cmds):
-        """(CableEnds with the total end accelerations, EndForces) at (t, y) (for the outputs)."""
-        _, _, cab = self._evaluate(t, y, cmds)
-        return cab[2], cab[1]
+        """(CableEnds with the total end accelerations, EndForces) at (t, y), as in the right-hand side (for the
+        outputs)."""
+        nv = self.n_veh
+        rs = y[:6 * nv].reshape(nv, 6)
+        es = self.env.sample(rs[:, :3])
+        xs, acc_nc = self._non_cable_accelerations(rs, cmds, es)
+        _, ends, forces, _ = self._cable_coupling(t, y[6 * nv:], xs, cmds, acc_nc, es)
+        return ends, forces
 
     def _cable_outputs(self, ends):
         """``cable.outputs`` with the environment where the model takes it (``iac_core.assembly.cable_outputs``)."""
@@ -341,7 +361,9 @@ class MonolithicRunner:
         for k, t in enumerate(t_out):
             cmds = self.commands(t)
             fext = {n: None for n in self.names}
+            added = {n: 0.0 for n in self.names}
             if self.cable is not None:
+                added[self.cable_link[0]], added[self.cable_link[1]] = self._end_masses()
                 ends, forces = self._cable_forces(t, ys[k], cmds)
                 fext[self.cable_link[0]] = forces.force_on_aircraft_ecef_N
                 fext[self.cable_link[1]] = forces.force_on_device_ecef_N
@@ -352,7 +374,8 @@ class MonolithicRunner:
                 cable_out.setdefault('force_on_aircraft_ecef_N', []).append(np.asarray(forces.force_on_aircraft_ecef_N))
                 cable_out.setdefault('force_on_device_ecef_N', []).append(np.asarray(forces.force_on_device_ecef_N))
             for n in self.names:
-                o = vehicle_outputs(t, states[n][k], self.models[n], cmds[n], self.env, fext[n])
+                extra = (added[n],) if added[n] else ()     # riding end masses (models that have them)
+                o = vehicle_outputs(t, states[n][k], self.models[n], cmds[n], self.env, fext[n], *extra)
                 for key, val in o.to_dict().items():
                     outputs[n].setdefault(key, []).append(val)
         outputs = {n: {k: np.asarray(v) for k, v in d.items()} for n, d in outputs.items()}
