@@ -2,8 +2,9 @@
 """Compare a distributed run with the monolithic reference of the same scenario (the coupling error).
 
     .venv/bin/python scripts/compare_reference.py --scenario <name|path> [--out DIR] [--mode processes|single]
-        [--duration S] [--macro-step S] [--set key=value ...] [--sweep] [--steps-ms 5,10,20,50]
+        [--duration S] [--macro-step S] [--set key=value ...] [--sweep] [--steps-ms 2.5,5,10,20]
     .venv/bin/python scripts/compare_reference.py --reference-bag A --distributed-bag B [--out DIR]
+    .venv/bin/python scripts/compare_reference.py --plot-sweeps LABEL=sweep.json ... --out FIGURE.png
 
 Runs ``scripts/run_sim.py --mode monolithic`` (the iac_core reference runner, no ROS; ``--reference-mode``
 picks another mode, e.g. ``single`` against ``processes`` as a determinism check: the difference must be 0) and
@@ -13,7 +14,7 @@ reports per vehicle the position and velocity differences |r_dist - r_ref|, |v_d
 cable tension differences at both ends (max, final, RMS), with a plot (``comparison.png``).
 
 The scenario is frozen once (overrides applied, validated) into ``<out>/scenario.yaml`` and every run uses that
-file. ``--sweep`` repeats this over macro steps (default 5, 10, 20, 50 ms), prints the table of max errors per
+file. ``--sweep`` repeats this over macro steps (default 2.5, 5, 10, 20 ms), prints the table of max errors per
 step (over all vehicles and per vehicle) and the coupling error's observed order (pairwise ln(e2/e1)/ln(h2/h1) and
 the least-squares slope), and writes
 ``sweep.png`` and ``sweep.json``. Results go into docs/verification.md (filled in by hand).
@@ -39,7 +40,7 @@ from cli import EXIT_BAD_INPUT, OneLineParser, jsonable  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 RUN_SIM = ROOT / 'scripts' / 'run_sim.py'
 EXIT_RUN_FAILED = 1
-DEFAULT_SWEEP_MS = (5, 10, 20, 50)
+DEFAULT_SWEEP_MS = (2.5, 5, 10, 20)
 
 
 class CompareError(Exception):
@@ -129,6 +130,8 @@ def main(argv=None):
     ap.add_argument('--timeout', type=float, default=3600.0, help='per run [s]')
     ap.add_argument('--reference-bag', help='compare two existing bags instead of running (with --distributed-bag)')
     ap.add_argument('--distributed-bag')
+    ap.add_argument('--plot-sweeps', nargs='+', metavar='LABEL=SWEEP_JSON',
+                    help='one figure of several sweeps (sweep.json of earlier --sweep runs); --out is the PNG')
     a = ap.parse_args(argv)
     from iac_core.errors import IacError
     try:
@@ -141,7 +144,27 @@ def main(argv=None):
         return EXIT_BAD_INPUT
 
 
+def _plot_sweeps(a, ap):
+    from iac_analysis.plots import plot_sweeps
+    sweeps = {}
+    for item in a.plot_sweeps:
+        label, sep, path = item.partition('=')
+        if not sep or not label:
+            ap.error(f'--plot-sweeps: LABEL=SWEEP_JSON, got {item!r}')
+        try:
+            sweeps[label] = json.loads(Path(path).read_text())['runs']
+        except (OSError, ValueError, KeyError) as e:
+            raise CompareError(f'--plot-sweeps: cannot read the sweep {path}: {e}') from None
+    out = Path(a.out or 'build/compare/sweeps.png')
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plot_sweeps(sweeps, out, 'distributed vs monolithic reference: max difference over the macro step')
+    print(f'  plot: {out}')
+    return 0
+
+
 def _main(a, ap):
+    if a.plot_sweeps:
+        return _plot_sweeps(a, ap)
     if (a.reference_bag is None) != (a.distributed_bag is None):
         ap.error('--reference-bag and --distributed-bag go together')
     if a.reference_bag:

@@ -2,7 +2,8 @@
 CDR bytes a ``single`` / ``processes`` run exchanges, byte for byte) and the monolithic reference
 (``iac_core.assembly.reference_run``) of one scenario, as arrays on the macro-step grid.
 
-``distributed_series`` / ``reference_series`` -> {'t_ns', 't_s', 'ac', 'cd' (positions, (K+1, 3) ECEF), 'tension_aircraft_N', 'tension_device_N'}.
+``distributed_series`` / ``reference_series`` -> {'t_ns', 't_s', 'ac', 'cd' (positions, (K+1, 3) ECEF),
+'tension_aircraft_N', 'tension_device_N'}.
 """
 import numpy as np
 
@@ -41,7 +42,8 @@ def distributed_series(scenario, overrides):
 
 def reference_series(scenario, overrides, rtol=None):
     ref = reference_run(load_scenario(scenario, list(overrides)), rtol=rtol)
-    return {'t_ns': np.asarray(ref.times_ns), 't_s': ref.times_ns * 1e-9, 'ac': ref.states['ac'][:, :3], 'cd': ref.states['cd'][:, :3],
+    return {'t_ns': np.asarray(ref.times_ns), 't_s': ref.times_ns * 1e-9,
+            'ac': ref.states['ac'][:, :3], 'cd': ref.states['cd'][:, :3],
             'tension_aircraft_N': np.asarray(ref.cable_outputs['tension_aircraft_N'], float),
             'tension_device_N': np.asarray(ref.cable_outputs['tension_device_N'], float)}
 

@@ -333,3 +333,44 @@ def plot_sweep(rows, path, title='coupling error over the macro step'):
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
+
+
+def plot_sweeps(sweeps, path, title='coupling error over the macro step'):
+    """sweeps: {label: rows} (rows as in :func:`plot_sweep`, each with 'vehicles' -> name -> position_m -> max and
+    'cables' -> name -> tension_*_N -> max): one panel per quantity (CD position, aircraft-end and device-end
+    tension), one line per label, log-log with first- and second-order slopes."""
+    panels = (('CD position: max |dr| [m]', lambda r: ((r.get('vehicles') or {}).get('cd') or {}).get('position_m', {})
+               .get('max')),
+              ('aircraft-end tension: max |dT| [N]', lambda r: _cable_stat(r, 'tension_aircraft_N')),
+              ('device-end tension: max |dT| [N]', lambda r: _cable_stat(r, 'tension_device_N')))
+    fig, axes = plt.subplots(1, len(panels), figsize=(15, 4.6))
+    for ax, (lab, get) in zip(axes, panels):
+        for name, rows in sweeps.items():
+            h = np.array([r['macro_step_s'] for r in rows], float) * 1e3
+            e = np.array([get(r) if get(r) is not None else np.nan for r in rows], float)
+            ok = np.isfinite(e) & (e > 0)
+            if ok.any():
+                line, = ax.loglog(h[ok], e[ok], 'o-', label=name)
+        hs = np.array(sorted({r['macro_step_s'] * 1e3 for rows in sweeps.values() for r in rows}))
+        if hs.size >= 2:
+            ylo, yhi = ax.get_ylim()
+            y0 = np.sqrt(ylo * yhi)
+            for p, ls in ((1, ':'), (2, '--')):
+                ax.loglog(hs, y0 * (hs / hs[-1]) ** p, 'k' + ls, lw=0.8, label=f'order {p} slope')
+        ax.set_xlabel('macro step [ms]')
+        ax.set_title(lab, fontsize=10)
+        ax.grid(True, which='both', alpha=0.3)
+        ax.legend(loc='best', fontsize=7)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _cable_stat(row, key):
+    for c in (row.get('cables') or {}).values():
+        s = c.get(key)
+        if s is not None:
+            return s.get('max')
+    return None
