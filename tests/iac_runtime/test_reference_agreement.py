@@ -15,7 +15,7 @@ Per model two checks at once:
   shrink means the two runners integrate different systems. Before this branch the monolithic runner gave the
   cable the aircraft's acceleration without the cable's pull and recorded its outputs with zero end accelerations,
   and the cable participant published its end-of-previous-step outputs on extrapolated ends: modal beam, AC-end
-  tension 20.2 N at 10 ms / 13.1 N at 5 ms (ratio 0.65; now 7.4 / 2.0 N, 0.27).
+  tension 20.2 N at 10 ms and 20.2 N at 5 ms (ratio 1.00: an offset, within the 1 % target; now 7.4 / 2.0 N, 0.27).
 
 Kept with the ROS tests (out of ``make test-fast``): they run the distributed runtime's logic for 600-900 steps and
 the reference twice, 10-30 s per model.
@@ -34,7 +34,8 @@ MACRO_STEPS_S = (0.01, 0.005)
 CD_POSITION_TARGET_M = 0.1        # issue 10: CD position within 0.1 m
 TENSION_TARGET_FRACTION = 0.01    # issue 10: both end tensions within 1 % of the reference's maximum
 # coupling error halving dt: first order gives 0.5, second order 0.25; an offset between the runners gives ~1
-# (the old modal-beam AC-end tension: 0.65). Measured now: 0.27 (modal beam, AC end), 0.46 (its CD end).
+# (the old modal-beam AC-end tension: 1.00). Measured now: 0.27 / 0.46 (modal beam, AC / CD end); with the
+# lumped-rigid branch: rigid 0.23 / 0.47, lumped mass 0.21 / 0.29.
 SHRINK = 0.6
 
 MODELS = {
