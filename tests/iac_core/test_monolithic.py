@@ -199,3 +199,51 @@ def test_cable_ends_carry_aircraft_attitude_and_rate():
     # the spring force reaches both vehicles: AC acceleration differs from the cable-free one by F / m
     f_dev, _ = spring._force_on_device(spring.last_ends)
     np.testing.assert_allclose(dy[3:6], o.accel_ecef_mps2 - f_dev / ac.mass_kg, rtol=0, atol=1e-12)
+
+
+class InertialSpring(LinearSpring):
+    """The spring plus an inertial end load on the aircraft, -m_c a_AC (a cable mass carried by the aircraft's
+    acceleration, like the modal beam's frame inertia): its force depends on the end acceleration the runner gives."""
+
+    def __init__(self, k_Npm, rest_length_m, m_c_kg):
+        super().__init__(k_Npm, rest_length_m)
+        self.m_c = m_c_kg
+        self.seen = []
+
+    def derivative(self, t, y, ends, env):
+        self.last_ends = ends
+        self.seen.append(np.array(ends.aircraft.a_ecef_mps2))
+        f, _ = self._force_on_device(ends)
+        return np.zeros(0), EndForces(-f - self.m_c * ends.aircraft.a_ecef_mps2, np.zeros(3), f)
+
+
+# one fixed-point pass: the cable sees a1 = a_own + F(a_own)/m; the final a2 = a_own + F(a1)/m differs from a1 by
+# exactly (m_c/m) |a1 - a_own| for this affine load (the error the pass leaves); 1 % for the rounding
+FIXED_POINT_MARGIN = 1.01
+
+
+def test_cable_ends_carry_the_total_accelerations():
+    """The ends handed to the cable carry each vehicle's total acceleration, the cable's force included (what a
+    distributed run's vehicle states carry), solved by one fixed-point pass for a model that reads them; a model
+    that does not (LinearSpring) is evaluated once. Before: the acceleration without the cable force."""
+    env = Environment(CentralGravity(), AIR12)
+    ac, cd = load_vehicle('ac'), load_vehicle('cd')
+    lat, lon = math.radians(45.0), math.radians(10.0)
+    c = dcm_ned_from_ecef(lat, lon)
+    r_ac = ecef_from_geodetic(lat, lon, 12000.0)
+    x_ac = np.r_[r_ac, c.T @ np.array([260.0, 0.0, 0.0])]
+    x_cd = np.r_[r_ac + c.T @ np.array([-300.5, 0.0, 20.0]), x_ac[3:]]
+    vehicles = {'ac': (ac, x_ac, [(0.0, AircraftCommand(0.5, 1.0, 0.0, math.radians(90.0)))]),
+                'cd': (cd, x_cd, [(0.0, GliderCommand())])}
+    cab = InertialSpring(1e4, 300.0, 500.0)
+    runner = MonolithicRunner(env, vehicles, cable=cab)
+    assert runner.reads_end_accelerations
+    cab.seen.clear()
+    dy = runner._rhs(0.0, runner.y0, runner.commands(0.0))
+    assert len(cab.seen) == 2                      # one fixed-point pass
+    a_total, a_own, a_seen = dy[3:6], cab.seen[0], cab.seen[-1]
+    pull = np.linalg.norm(a_seen - a_own)
+    assert pull > 1e-3                                # the spring's pull and the inertial load are really there
+    assert np.linalg.norm(a_seen - a_total) <= FIXED_POINT_MARGIN * (cab.m_c / ac.mass_kg) * pull
+    plain = MonolithicRunner(env, vehicles, cable=LinearSpring(1e4, 300.0))
+    assert not plain.reads_end_accelerations

@@ -26,10 +26,10 @@ End accelerations (the same physics as the distributed runtime, whose vehicle st
 acceleration): the ends carry each vehicle's *total* acceleration, its own forces plus the cable's. A model whose
 ``derivative`` reads them (the modal beam: the frame inertia of the cable on the aircraft's acceleration) makes
 that an algebraic loop, a = a_own + F(a)/m; it is solved by one fixed-point pass (a second cable evaluation with
-a = a_own + F(a_own)/m), whose error is (m_cable/m_vehicle)^2 of the frame-inertia force (500 kg on the 200 t
-aircraft: 6e-6 of ~12 N). Whether a model reads them is probed once at construction (``derivative`` with and
-without end accelerations); the models that do not (rigid, lumped mass) cost one evaluation. The recorded outputs
-(``_collect``) use the same ends.
+a = a_own + F(a_own)/m), which leaves m_cable/m_vehicle of the frame-inertia force the first evaluation missed
+(500 kg on the 200 t aircraft: 2.5e-3 of ~12 N in study 1, 0.03 N). Whether a model reads them is probed once at
+construction (``derivative`` with and without end accelerations); the models that do not (rigid, lumped mass) cost
+one evaluation. The recorded outputs (``_collect``) use the same ends.
 """
 from dataclasses import dataclass, field
 
