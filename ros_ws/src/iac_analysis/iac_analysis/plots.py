@@ -357,6 +357,9 @@ def plot_sweeps(sweeps, path, title='coupling error over the macro step'):
             y0 = np.sqrt(ylo * yhi)
             for p, ls in ((1, ':'), (2, '--')):
                 ax.loglog(hs, y0 * (hs / hs[-1]) ** p, 'k' + ls, lw=0.8, label=f'order {p} slope')
+        if hs.size:
+            ax.set_xticks(hs, [f'{x:g}' for x in hs])
+            ax.set_xticks([], minor=True)
         ax.set_xlabel('macro step [ms]')
         ax.set_title(lab, fontsize=10)
         ax.grid(True, which='both', alpha=0.3)
