@@ -17,8 +17,8 @@ Per model two checks at once:
   and the cable participant published its end-of-previous-step outputs on extrapolated ends: modal beam, AC-end
   tension 20.2 N at 10 ms and 20.2 N at 5 ms (ratio 1.00: an offset, within the 1 % target; now 7.4 / 2.0 N, 0.27).
 
-Kept with the ROS tests (out of ``make test-fast``): they run the distributed runtime's logic for 600-900 steps and
-the reference twice, 10-30 s per model.
+Kept with the ROS tests (out of ``make test-fast``): they run the distributed runtime's logic for 900 steps and the
+reference twice, ~10-30 s of CPU per model (lumped mass the most: its reference's 4 ms stability-limited step).
 """
 import numpy as np
 import pytest
