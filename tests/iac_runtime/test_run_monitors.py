@@ -47,8 +47,10 @@ def test_healthy_study1_through_its_alpha_step_reports_no_warning():
 
 def test_broken_coupling_is_flagged_by_the_energy_balance_at_once():
     """Study 2 at 40 ms past the refusal (sqrt(k/m_CD) dt = 2; measured: 4e7 N at 30 s, exit 0, "done"): the online
-    balance flags it at step 1, compression follows at 0.84 s, long before the tension explodes."""
-    cores, warns = _run('study2_formation', 50, ['macro_step_s=0.04'], check_stability=False)
+    balance flags it at step 1, compression follows at 4.64 s (step 116), long before the tension explodes. (0.84 s
+    while the cable participant published its end-of-step outputs on the CD's extrapolated path, which in this
+    unstable exchange runs far from the CD; now the outputs are on the received ends.)"""
+    cores, warns = _run('study2_formation', 150, ['macro_step_s=0.04'], check_stability=False)
     kinds = {w.kind: w for w in warns}
     assert 'energy_residual' in kinds
     w = kinds['energy_residual']
