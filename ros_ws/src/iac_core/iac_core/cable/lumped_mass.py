@@ -63,7 +63,7 @@ from .base import (CableEnds, CableModel, CableOutputs, CableParams, CableStepRe
 from .common import check_dt, check_ends, resolve_ends
 from .drag import cable_drag_ecef_N, drag_forces_core, drag_tangent_jacobian_one, drag_velocity_jacobian_one
 from .envfields import _finite, env_arrays
-from .lumped_jacobian import JACOBIAN_EPS_M, jacobian_step
+from .lumped_jacobian import JACOBIAN_EPS_M, _apply_pending_correction, jacobian_step
 
 _I0 = np.array([0, -2])     # first nodes of the two end segments
 _I1 = np.array([1, -1])     # second nodes
@@ -492,6 +492,13 @@ class LumpedMassCable(CableModel):
         ends = self._resolve_ends(ends)
         r0, _, rn, _ = self._end_kinematics(ends)
         return np.vstack((r0, self._r, rn))
+
+    def sync(self, t: float, ends: CableEnds) -> None:
+        """The state at t for the ends received for t: the 'jacobian' coupling's pending correction for the CD's
+        actual deviation from the path the last step assumed (what ``step`` applies first; ``outputs`` at t
+        before ``step`` need it: 1 mm of CD deviation is ~3 kN in the end segment). Idempotent; a no-op when no
+        correction is pending or it belongs to another time."""
+        _apply_pending_correction(self, t, ends)
 
     def outputs(self, ends: 'CableEnds | None') -> CableOutputs:
         """CableOutputs for the current state and ``ends``; the end tensions are the magnitudes of the end
