@@ -47,6 +47,7 @@ class Recorder(Participant):
 
     def __init__(self, name='recorder', **kw):
         super().__init__(name, **kw)
+        self._early_events = []   # (connection, bytes, publisher) of events before the members were known
         cfg = self.config = read_node_config(self, RecorderConfig)
         self.bag_path = cfg.bag_path
         self.markers_every = cfg.markers_every_n_steps
@@ -135,8 +136,21 @@ class Recorder(Participant):
         self.n_written += 1
 
     def _write_member(self, conn, item):
+        if self._sender is not None and self._members is None and not self.started:
+            # an event before the run's members are known: held (on a shared domain another run may already be
+            # stepping, and its events must not land in this bag), written or dropped once they are
+            self._early_events.append((conn, item, self._sender))
+            return
         if self._sender is None or self._from_member(conn.topic):
             self._write_now(conn, item)
+
+    def _replay_early(self):
+        super()._replay_early()
+        early, self._early_events = self._early_events, []
+        for conn, item, sender in early:
+            self._sender = sender
+            self._write_member(conn, item)
+        self._sender = None
 
     def _on_status_bytes(self, buf):
         msg = self._status_of_run(buf)        # only this run's master's status is recorded (run identity)
