@@ -20,7 +20,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--out', default='runs/latest', help='output directory (default: runs/latest)')
     ap.add_argument('--scenario', default='study2_formation')
-    ap.add_argument('--mode', default='processes', choices=('processes', 'single', 'monolithic'))
+    ap.add_argument('--mode', default='processes', choices=('processes', 'single', 'batch', 'monolithic'))
     ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE', help='scenario override')
     args = ap.parse_args(argv)
     out = Path(args.out)

@@ -52,6 +52,11 @@ def node():
     time.sleep(1.0)
     assert p.poll() is None, p.stderr.read().decode()[-2000:]
     yield p
+    stop(p)
+
+
+def stop(p):
+    """End a process this test started: SIGINT (rclpy's clean exit), SIGKILL after 10 s."""
     p.send_signal(signal.SIGINT)
     try:
         p.wait(timeout=10)
@@ -110,24 +115,24 @@ def test_a_command_nobody_declared_is_reported_not_flown(node, tmp_path):
 def test_the_run_waits_for_a_controller_started_after_it(tmp_path):
     """Lock-step: step 0 starts only once the controller's /ac/command publisher and /ac/state subscription are
     matched (the clock master's start-up handshake counts them), so starting the node after run_sim loses no
-    step."""
+    step. On a domain of its own (leased here): an earlier test's controller, exiting, must not be the one the
+    handshake matched."""
+    from iac_runtime.domain_lease import acquire
+    from reliability_tools import domain
     f = scenario(tmp_path, True)
-    sim = subprocess.Popen([sys.executable, str(RUN_SIM), '--scenario', str(f), '--out', str(tmp_path / 'late'),
-                            '--mode', 'processes', '--no-progress'], stdout=subprocess.DEVNULL,
-                           stderr=subprocess.PIPE, text=True, env=dict(os.environ))
-    time.sleep(4.0)
-    assert sim.poll() is None          # waiting for the controller, not failed
-    ctl = subprocess.Popen([sys.executable, str(EXAMPLE), '--alt-m', '10010'], stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL, env=dict(os.environ))
-    try:
-        _, err = sim.communicate(timeout=240)
-        assert sim.returncode == 0, err[-2000:]
-    finally:
-        ctl.send_signal(signal.SIGINT)
+    with acquire(preferred=domain(71)) as lease:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain))
+        sim = subprocess.Popen([sys.executable, str(RUN_SIM), '--scenario', str(f), '--out', str(tmp_path / 'late'),
+                                '--mode', 'processes', '--no-progress'], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, text=True, env=env)
+        time.sleep(4.0)
+        assert sim.poll() is None          # waiting for the controller, not failed
+        ctl = subprocess.Popen([sys.executable, str(EXAMPLE), '--alt-m', '10010'], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL, env=env)
         try:
-            ctl.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            ctl.kill()
-            ctl.wait()
+            _, err = sim.communicate(timeout=240)
+            assert sim.returncode == 0, err[-2000:]
+        finally:
+            stop(ctl)
     cmds = messages(tmp_path / 'late' / 'bag', '/ac/command')
     assert [c.step for c, _ in cmds] == list(range(round(DURATION / 0.01) + 1))
