@@ -6,7 +6,7 @@ import math
 
 from lockstep_emulation import emulate
 
-from iac_core.monitors import ENERGY_RESIDUAL_MAX, energy_summary
+from iac_core.monitors import energy_summary
 
 # Healthy runs: the largest relative residual is at the first judged steps, the start's few joules against a
 # throughput just above ENERGY_MIN_THROUGHPUT_J (study 1: 1.6e-3 at t = 0.01 s, 17 J of 10.7 kJ; study 2: 5.0e-4
