@@ -64,14 +64,18 @@ def test_a_domain_whose_ports_are_bound_is_skipped():
     """A participant that holds no lease (e.g. a plain ROS tool) is seen by its sockets: a UDP socket on a port of
     the domain's RTPS block (7400 + 250 d + 10: participant 0's discovery port) makes the domain busy."""
     import socket
-    with D.acquire(preferred=PREFERRED) as probe:
-        d = probe.domain
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        s.bind(('127.0.0.1', D.PORT_BASE + D.DOMAIN_GAIN * d + 10))
-    except OSError:
-        s.close()
-        pytest.skip('the port is taken by someone else right now')
+    s, d, preferred = None, None, PREFERRED
+    for _ in range(20):            # a free domain whose discovery port this test can bind (another's: try the next)
+        with D.acquire(preferred=preferred) as probe:
+            d = probe.domain
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            s.bind(('127.0.0.1', D.PORT_BASE + D.DOMAIN_GAIN * d + 10))
+            break
+        except OSError:
+            s.close()
+            s, preferred = None, 1 + d % 100
+    assert s is not None, 'no domain with a bindable discovery port among 20 free ones'
     try:
         assert D.ports_in_use(d)
         assert D.try_acquire(d) is None
@@ -79,7 +83,10 @@ def test_a_domain_whose_ports_are_bound_is_skipped():
             assert other.domain != d
     finally:
         s.close()
-    assert not D.ports_in_use(d) or pytest.skip('another process uses the domain now')
+    deadline = time.monotonic() + 5.0     # the closed socket's port is free again at once; allow a late reader
+    while D.ports_in_use(d) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not D.ports_in_use(d)
     lease = D.try_acquire(d)
     assert lease is not None
     lease.release()
