@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from bag_messages import messages
+
 ROOT = Path(__file__).resolve().parents[2]
 RUN_SIM = ROOT / 'scripts' / 'run_sim.py'
 EXAMPLE = ROOT / 'examples' / 'external_guidance.py'
@@ -25,15 +27,6 @@ DURATION = 0.5
 # mode: single mode serves DDS only between batches of in-process deliveries (docs/architecture.md), so an
 # outside publisher nobody waits for is seen late there.
 UNDECLARED_DURATION = 5.0
-
-
-def messages(bag, topic):
-    from rosbags.highlevel import AnyReader
-    with AnyReader([bag]) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
-        if not conns:
-            return []                 # (messages(connections=[]) would be every message)
-        return [(reader.deserialize(raw, c.msgtype), bytes(raw)) for c, _, raw in reader.messages(connections=conns)]
 
 
 def run(out, scenario, mode):

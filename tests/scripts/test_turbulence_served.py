@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bag_messages import messages
+
 ROOT = Path(__file__).resolve().parents[2]
 RUN_SIM = ROOT / 'scripts' / 'run_sim.py'
 pytestmark = [pytest.mark.subprocess]
@@ -36,13 +38,6 @@ def run(out, *sets):
     r = subprocess.run(args, capture_output=True, text=True, timeout=600, env=dict(os.environ))
     assert r.returncode == 0, r.stderr[-2000:]
     return out / 'bag'
-
-
-def messages(bag, topic):
-    from rosbags.highlevel import AnyReader
-    with AnyReader([bag]) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
-        return [(reader.deserialize(raw, c.msgtype), bytes(raw)) for c, _, raw in reader.messages(connections=conns)]
 
 
 @pytest.fixture(scope='module')
